@@ -1,0 +1,244 @@
+"""``omni-launch``: run a plan of nodes grouped into processes, and keep them running.
+
+A plan (YAML) lists nodes with their class, name, namespace, parameters and group::
+
+    ros_args: [--params-file, omni_bringup/config/robot.yaml]   # optional, for every process
+    nodes:
+      - {cls: "omni_kinematics.node:OdometryNode", name: odometry, namespace: /cyan/r1,
+         group: cyan/r1, parameters: {publish_tf: true}}
+
+Groupings (DESIGN.md "Processes"): ``per-robot`` (default) puts each ``group`` in one process,
+``per-node`` gives every node its own process, ``single`` runs everything in one. The supervisor
+restarts a process that dies (back-off 0.2 s doubling to 2 s; not one that refused its
+configuration), and on SIGINT/SIGTERM stops every process: SIGINT first, SIGKILL after a grace time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from omni_bringup.registry import resolve
+from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec
+
+__all__ = ["GROUPINGS", "Supervisor", "group_nodes", "load_plan", "main"]
+
+GROUPINGS = ("per-robot", "per-node", "single")
+_PR_SET_PDEATHSIG = 1
+
+
+class PlanError(ValueError):
+    """A plan file that cannot be run; the message says what is wrong."""
+
+
+def load_plan(path: Path) -> tuple[list[NodeSpec], list[str]]:
+    """Read a plan file into node specs and the ros args shared by every process."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise PlanError(f"{path}: cannot read plan: {err}") from err
+    if not isinstance(data, dict) or not isinstance(data.get("nodes"), list):
+        raise PlanError(f"{path}: a plan is a mapping with a list 'nodes'")
+    specs = []
+    for i, entry in enumerate(data["nodes"]):
+        if not isinstance(entry, dict) or "cls" not in entry or "name" not in entry:
+            raise PlanError(f"{path}: node {i} needs at least 'cls' and 'name'")
+        unknown = set(entry) - {"cls", "name", "namespace", "parameters", "group"}
+        if unknown:
+            raise PlanError(f"{path}: node {i} has unknown keys {sorted(unknown)}")
+        try:
+            entry["cls"] = resolve(str(entry["cls"]))
+        except ValueError as err:
+            raise PlanError(f"{path}: node {i}: {err}") from err
+        specs.append(NodeSpec(**entry))
+    ros_args = [str(a) for a in data.get("ros_args", [])]
+    return specs, ros_args
+
+
+def group_nodes(specs: Sequence[NodeSpec], grouping: str) -> dict[str, list[NodeSpec]]:
+    """Split node specs into processes by ``grouping`` (see module docstring)."""
+    if grouping not in GROUPINGS:
+        raise PlanError(f"grouping {grouping!r} is not one of {', '.join(GROUPINGS)}")
+    groups: dict[str, list[NodeSpec]] = {}
+    for spec in specs:
+        if grouping == "single":
+            key = "all"
+        elif grouping == "per-node":
+            key = f"{spec.namespace.strip('/')}/{spec.name}".strip("/")
+        else:
+            key = spec.group or f"{spec.namespace.strip('/')}/{spec.name}".strip("/")
+        groups.setdefault(key, []).append(spec)
+    return groups
+
+
+def _die_with_parent() -> None:
+    """Child side of fork: get SIGTERM when the launcher dies, even by SIGKILL."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+@dataclass
+class _Child:
+    name: str
+    plan: Path
+    proc: subprocess.Popen[bytes] | None = None
+    started: float = 0.0
+    backoff: float = 0.2
+    restart_at: float | None = None
+    restarts: int = 0
+    pids: list[int] = field(default_factory=list)
+
+
+class Supervisor:
+    """Starts one process per group, restarts the ones that die, stops them all on request."""
+
+    def __init__(
+        self,
+        groups: Mapping[str, Sequence[NodeSpec]],
+        ros_args: Sequence[str] = (),
+        *,
+        env: Mapping[str, str] | None = None,
+        restart: bool = True,
+        grace: float = 5.0,
+        executor: str = "lean",
+        log: Any = None,
+    ) -> None:
+        self._dir = Path(tempfile.mkdtemp(prefix="omni-launch-"))
+        self._env = dict(os.environ if env is None else env)
+        self._restart = restart
+        self._grace = grace
+        self._log = log or (lambda msg: print(f"[launch] {msg}", flush=True))
+        self.failed: str | None = None
+        self.exit_code = 0
+        self.children: list[_Child] = []
+        for i, (name, specs) in enumerate(groups.items()):
+            plan = self._dir / f"group{i}.yaml"
+            plan.write_text(yaml.safe_dump(
+                {"group": name, "ros_args": list(ros_args), "executor": executor,
+                 "nodes": [asdict(s) for s in specs]}))
+            self.children.append(_Child(name, plan))
+
+    def _spawn(self, child: _Child) -> None:
+        cmd = [sys.executable, "-m", "omni_runtime", "--plan", str(child.plan),
+               "--group", child.name]
+        child.proc = subprocess.Popen(cmd, env=self._env, preexec_fn=_die_with_parent)
+        child.started = time.monotonic()
+        child.restart_at = None
+        child.pids.append(child.proc.pid)
+
+    def start(self) -> None:
+        for child in self.children:
+            self._spawn(child)
+            self._log(f"started {child.name} (pid {child.proc.pid if child.proc else '?'})")
+
+    def poll(self) -> None:
+        """Restart dead processes when their back-off has passed; call this regularly."""
+        now = time.monotonic()
+        for child in self.children:
+            if child.proc is None:
+                continue
+            code = child.proc.poll()
+            if code is None:
+                if now - child.started > 10.0:
+                    child.backoff = 0.2
+                continue
+            if child.restart_at is None:
+                how = f"signal {-code}" if code < 0 else f"exit code {code}"
+                if code == EXIT_BAD_CONFIG:
+                    self.failed = f"{child.name} refused its configuration ({how})"
+                    self.exit_code = EXIT_BAD_CONFIG
+                    self._log(self.failed)
+                    child.proc = None
+                    continue
+                if not self._restart:
+                    self.failed = f"{child.name} died ({how})"
+                    self.exit_code = 1
+                    self._log(self.failed)
+                    child.proc = None
+                    continue
+                self._log(f"{child.name} (pid {child.proc.pid}) died ({how}); "
+                          f"restarting in {child.backoff:.1f} s")
+                child.restart_at = now + child.backoff
+                child.backoff = min(child.backoff * 2.0, 2.0)
+            elif now >= child.restart_at:
+                child.restarts += 1
+                self._spawn(child)
+                self._log(f"restarted {child.name} (pid {child.proc.pid if child.proc else '?'})")
+
+    def alive(self) -> bool:
+        return any(c.proc is not None and c.proc.poll() is None for c in self.children)
+
+    def stop(self) -> None:
+        """SIGINT every process, SIGKILL what is left after the grace time."""
+        procs = [c.proc for c in self.children if c.proc is not None and c.proc.poll() is None]
+        for proc in procs:
+            proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + self._grace
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self._log(f"pid {proc.pid} ignored SIGINT; killing it")
+                proc.kill()
+                proc.wait()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in args_list:
+        i = args_list.index("--ros-args")
+        args_list, ros_args = args_list[:i], args_list[i + 1:]
+    parser = argparse.ArgumentParser(prog="omni-launch", description=__doc__.split("\n")[0])
+    parser.add_argument("plan", type=Path, help="plan file (YAML), see module docs")
+    parser.add_argument("--grouping", default="per-robot", choices=GROUPINGS)
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for every process (0-101)")
+    parser.add_argument("--no-restart", action="store_true", help="do not restart dead processes")
+    args = parser.parse_args(args_list)
+    try:
+        specs, plan_args = load_plan(args.plan)
+        groups = group_nodes(specs, args.grouping)
+    except PlanError as err:
+        print(f"omni-launch: {err}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    env = dict(os.environ)
+    if args.domain_id is not None:
+        if not 0 <= args.domain_id <= 101:
+            print("omni-launch: --domain-id must be in 0..101", file=sys.stderr)
+            return EXIT_BAD_CONFIG
+        env["ROS_DOMAIN_ID"] = str(args.domain_id)
+    supervisor = Supervisor(groups, [*plan_args, *ros_args], env=env,
+                            restart=not args.no_restart)
+    stopping = False
+
+    def on_signal(_signum: int, _frame: Any) -> None:
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    supervisor.start()
+    while not stopping and supervisor.failed is None:
+        supervisor.poll()
+        time.sleep(0.05)
+    supervisor.stop()
+    return supervisor.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,19 @@
+"""The node kinds of omni-soccer, by the short name ``omni-node`` and plans use."""
+
+from __future__ import annotations
+
+__all__ = ["NODES", "resolve"]
+
+#: short name -> ``module:Class``
+NODES: dict[str, str] = {}
+
+
+def resolve(kind: str) -> str:
+    """A short name from :data:`NODES`, or a ``module:Class`` path as it is."""
+    if ":" in kind:
+        return kind
+    try:
+        return NODES[kind]
+    except KeyError:
+        known = ", ".join(sorted(NODES)) or "(none)"
+        raise ValueError(f"unknown node {kind!r}; known nodes: {known}") from None

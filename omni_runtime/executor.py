@@ -1,0 +1,243 @@
+"""A lean single-threaded executor: one wait set, rebuilt only when the entities change.
+
+rclpy's stock ``SingleThreadedExecutor`` gathers every node's entities, builds a new
+``rcl_wait_set`` and wraps each ready callback in a ``Task`` on *every* callback; with parameter
+services on every node that costs more than the lockstep message chain itself (ENVIRONMENT.md:
+about half the throughput). This executor keeps one ``WaitSet`` sized for all entities of its
+nodes, refills it each round (adding a handle is a cheap C call), waits once, and calls every ready
+callback directly. It still serves subscriptions, timers (on ROS/sim time: rcl wakes them on
+clock jumps), service and client handles (the parameter services among them), guard conditions,
+waitables (QoS event handlers) and tasks/coroutines created with ``create_task`` or returned by
+``async`` callbacks.
+
+Callback groups are not consulted: every callback runs in the spinning thread, one at a time, which
+is what a mutually exclusive group guarantees anyway.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Coroutine
+from typing import Any
+
+from rclpy.client import Client
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.service import Service
+from rclpy.subscription import Subscription
+from rclpy.task import Future, Task
+from rclpy.timer import Timer
+from rclpy.utilities import timeout_sec_to_nsec
+from rclpy.waitable import Waitable
+
+__all__ = ["LeanExecutor"]
+
+# Messages taken from one subscription per round before moving on (keeps rounds fair).
+_MAX_TAKE = 16
+
+
+class LeanExecutor(Executor):
+    """Single-threaded executor with a cached wait set (see module docstring)."""
+
+    def __init__(self, *, context: Any = None) -> None:
+        super().__init__(context=context)
+        self._dirty = True
+        self._wait_set: Any = None
+        self._subs: list[Subscription] = []
+        self._timers: list[Timer] = []
+        self._clients: list[Client] = []
+        self._services: list[Service] = []
+        self._guards: list[GuardCondition] = []
+        self._waitables: list[Waitable] = []
+        self._sub_by_ptr: dict[int, Subscription] = {}
+        self._timer_by_ptr: dict[int, Timer] = {}
+        self._client_by_ptr: dict[int, Client] = {}
+        self._service_by_ptr: dict[int, Service] = {}
+        self._guard_by_ptr: dict[int, GuardCondition] = {}
+        self._own_guards: set[int] = set()
+        self._own: list[GuardCondition] = []
+
+    # -- building -------------------------------------------------------------------------
+    def _rebuild(self) -> None:
+        nodes = self.get_nodes()
+        self._subs = [s for n in nodes for s in n.subscriptions]
+        self._timers = [t for n in nodes for t in n.timers]
+        self._clients = [c for n in nodes for c in n.clients]
+        self._services = [s for n in nodes for s in n.services]
+        self._guards = [g for n in nodes for g in n.guards]
+        self._waitables = [w for n in nodes for w in n.waitables]
+        own = [g for g in (self._guard, self._sigint_gc) if g is not None]
+        counts = [len(self._subs), len(self._guards) + len(own), len(self._timers),
+                  len(self._clients), len(self._services), 0]
+        for waitable in self._waitables:
+            n = waitable.get_num_entities()
+            counts[0] += n.num_subscriptions
+            counts[1] += n.num_guard_conditions
+            counts[2] += n.num_timers
+            counts[3] += n.num_clients
+            counts[4] += n.num_services
+            counts[5] += n.num_events
+        self._wait_set = _rclpy.WaitSet(*counts, self._context.handle)
+        self._sub_by_ptr = {s.handle.pointer: s for s in self._subs}
+        self._timer_by_ptr = {t.handle.pointer: t for t in self._timers}
+        self._client_by_ptr = {c.handle.pointer: c for c in self._clients}
+        self._service_by_ptr = {s.handle.pointer: s for s in self._services}
+        self._guard_by_ptr = {g.handle.pointer: g for g in self._guards}
+        self._own_guards = {g.handle.pointer for g in own}
+        self._own = own
+        self._dirty = False
+
+    def _fill(self) -> None:
+        ws = self._wait_set
+        ws.clear_entities()
+        for s in self._subs:
+            ws.add_subscription(s.handle)
+        for c in self._clients:
+            ws.add_client(c.handle)
+        for v in self._services:
+            ws.add_service(v.handle)
+        for t in self._timers:
+            ws.add_timer(t.handle)
+        for g in self._guards:
+            ws.add_guard_condition(g.handle)
+        for g in self._own:
+            ws.add_guard_condition(g.handle)
+        for w in self._waitables:
+            w.add_to_wait_set(ws)
+
+    # -- running --------------------------------------------------------------------------
+    def _call(self, callback: Callable[..., Any], *args: Any) -> None:
+        result = callback(*args)
+        if inspect.iscoroutine(result):
+            self._start_coroutine(result)
+
+    def _start_coroutine(self, coro: Coroutine[Any, Any, Any]) -> None:
+        task = Task(lambda: coro, executor=self)
+        with self._tasks_lock:
+            self._tasks.append((task, None, None))
+        self._run_tasks()
+
+    def _run_tasks(self) -> None:
+        with self._tasks_lock:
+            if not self._tasks:
+                return
+            tasks = list(self._tasks)
+        for task, _entity, _node in tasks:
+            if not task.done() and not task.executing():
+                task()
+                if task.done() and task.exception() is not None:
+                    raise task.exception()  # type: ignore[misc]
+        with self._tasks_lock:
+            self._tasks = [t for t in self._tasks if not t[0].done()]
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        """Wait once (up to ``timeout_sec``; forever if None) and run everything that is ready."""
+        if self._is_shutdown or not self._context.ok():
+            return
+        self._run_tasks()
+        try:
+            if self._dirty:
+                self._rebuild()
+            self._fill()
+        except InvalidHandle:
+            # An entity was destroyed between its guard trigger and this round.
+            self._dirty = True
+            return
+        ws = self._wait_set
+        ws.wait(timeout_sec_to_nsec(timeout_sec))
+        if self._is_shutdown:
+            return
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        for ptr in ws.get_ready_entities("guard_condition"):
+            if ptr in self._own_guards:
+                self._dirty = True  # nodes or entities changed, or a task was created
+            else:
+                guard = self._guard_by_ptr.get(ptr)
+                if guard is not None and guard.callback is not None:
+                    self._call(guard.callback)
+        for ptr in ws.get_ready_entities("timer"):
+            timer = self._timer_by_ptr.get(ptr)
+            if timer is None:
+                continue
+            try:
+                if not timer.handle.is_timer_ready():
+                    continue
+                timer.handle.call_timer()
+            except InvalidHandle:
+                self._dirty = True
+                continue
+            if timer.callback is not None:
+                self._call(timer.callback)
+        for ptr in ws.get_ready_entities("subscription"):
+            sub = self._sub_by_ptr.get(ptr)
+            if sub is not None:
+                self._take_all(sub)
+        for ptr in ws.get_ready_entities("service"):
+            srv = self._service_by_ptr.get(ptr)
+            if srv is not None:
+                self._serve(srv)
+        for ptr in ws.get_ready_entities("client"):
+            cli = self._client_by_ptr.get(ptr)
+            if cli is not None:
+                self._receive(cli)
+        for waitable in self._waitables:
+            if waitable.is_ready(ws):
+                data = waitable.take_data()
+                for future in waitable._futures:
+                    future._set_executor(self)
+                self._start_coroutine(waitable.execute(data))
+        self._run_tasks()
+
+    def _take_all(self, sub: Subscription) -> None:
+        message_only = sub._callback_type is Subscription.CallbackType.MessageOnly
+        for _ in range(_MAX_TAKE):
+            try:
+                info = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:
+                self._dirty = True
+                return
+            if info is None:
+                return
+            if message_only:
+                self._call(sub.callback, info[0])
+            else:
+                self._call(sub.callback, *info)
+
+    def _serve(self, srv: Service) -> None:
+        try:
+            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+        except InvalidHandle:
+            self._dirty = True
+            return
+        if header is None:
+            return
+        response = srv.callback(request, srv.srv_type.Response())
+        if inspect.iscoroutine(response):
+            async def _respond(coro: Coroutine[Any, Any, Any] = response) -> None:
+                srv.send_response(await coro, header)
+            self._start_coroutine(_respond())
+        else:
+            srv.send_response(response, header)
+
+    def _receive(self, cli: Client) -> None:
+        try:
+            header, response = cli.handle.take_response(cli.srv_type.Response)
+        except InvalidHandle:
+            self._dirty = True
+            return
+        if header is None:
+            return
+        try:
+            future = cli.get_pending_request(header.request_id.sequence_number)
+        except KeyError:
+            return  # cancelled
+        future._set_executor(self)
+        future.set_result(response)
+
+    def spin_once_until_future_complete(self, future: Future, timeout_sec: Any = None) -> None:
+        future.add_done_callback(lambda _f: self.wake())
+        timeout = getattr(timeout_sec, "timeout", timeout_sec)
+        self.spin_once(timeout)

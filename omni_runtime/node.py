@@ -1,0 +1,101 @@
+"""The base of every omni-soccer node: typed parameters, rejection counters, time helpers.
+
+A node class lists its parameters in ``PARAMS`` and gets them, validated, in ``self.params``;
+bad input it refuses goes through :meth:`OmniNode.reject`, which counts it per reason, logs it
+(throttled) and reports the counts on ``/diagnostics`` once a second (wall time, so a stalled sim
+clock does not hide them).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.node import Node
+
+from omni_runtime import qos
+from omni_runtime.params import Param, declare_params
+
+__all__ = ["OmniNode", "all_finite", "stamp_to_sec", "sec_to_stamp"]
+
+
+def all_finite(values: Sequence[float]) -> bool:
+    """True when every value is a finite number."""
+    try:
+        return all(math.isfinite(v) for v in values)
+    except TypeError:
+        return False
+
+
+def stamp_to_sec(stamp: TimeMsg) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def sec_to_stamp(t: float) -> TimeMsg:
+    sec = math.floor(t)
+    nanosec = round((t - sec) * 1e9)
+    if nanosec >= 1_000_000_000:
+        sec, nanosec = sec + 1, nanosec - 1_000_000_000
+    return TimeMsg(sec=int(sec), nanosec=int(nanosec))
+
+
+class OmniNode(Node):
+    """rclpy Node with declared, validated parameters and counted rejections."""
+
+    #: Parameters of the node; subclasses extend this tuple.
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        namespace: str = "",
+        context: Context | None = None,
+        cli_args: list[str] | None = None,
+        parameter_overrides: dict[str, Any] | None = None,
+    ) -> None:
+        from rclpy.parameter import Parameter
+
+        overrides = [Parameter(k, value=v) for k, v in (parameter_overrides or {}).items()]
+        super().__init__(
+            name,
+            namespace=namespace,
+            context=context,
+            cli_args=cli_args,
+            parameter_overrides=overrides or None,
+        )
+        self.params: dict[str, Any] = declare_params(self, self.PARAMS)
+        self.rejections: Counter[str] = Counter()
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE)
+        self._diag_timer = self.create_timer(
+            1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def reject(self, reason: str) -> None:
+        """Count and log a refused input (a NaN, an out-of-range value, a stale stamp ...)."""
+        self.rejections[reason] += 1
+        self.get_logger().warning(f"rejected input: {reason}", throttle_duration_sec=2.0)
+
+    def diagnostic_values(self) -> dict[str, str]:
+        """Extra key/values for /diagnostics; nodes override to add their own figures."""
+        return {}
+
+    def publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if self.rejections else DiagnosticStatus.OK,
+            name=self.get_fully_qualified_name(),
+            hardware_id=self.get_namespace(),
+            message=f"{sum(self.rejections.values())} inputs rejected",
+        )
+        values = {f"rejected: {k}": str(v) for k, v in sorted(self.rejections.items())}
+        values.update(self.diagnostic_values())
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)

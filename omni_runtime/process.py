@@ -1,0 +1,91 @@
+"""Run a group of nodes in one process: one Context, one DDS participant, one LeanExecutor.
+
+Used by ``omni-node`` (one node) and by the launcher (each process of a grouping). SIGINT and
+SIGTERM stop the spin loop and destroy every node cleanly; a node that refuses its parameters ends
+the process with exit code 2 and a one-line error, not a traceback.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from omni_runtime.executor import LeanExecutor
+from omni_runtime.params import ParameterError
+
+__all__ = ["EXIT_BAD_CONFIG", "NodeSpec", "load_class", "run_nodes"]
+
+EXIT_BAD_CONFIG = 2
+
+
+@dataclass
+class NodeSpec:
+    """One node to create: its class (``module:Class``), name, namespace and parameters."""
+
+    cls: str
+    name: str
+    namespace: str = ""
+    parameters: dict[str, Any] = field(default_factory=dict)
+    group: str = ""
+
+
+def load_class(path: str) -> type:
+    """``"omni_kinematics.node:OdometryNode"`` -> the class."""
+    module_name, _, attr = path.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"node class {path!r} is not of the form module:Class")
+    return getattr(importlib.import_module(module_name), attr)  # type: ignore[no-any-return]
+
+
+def run_nodes(
+    specs: Sequence[NodeSpec], ros_args: Sequence[str] = (), executor: str = "lean"
+) -> int:
+    """Create ``specs`` in a fresh context and spin until SIGINT/SIGTERM; return an exit code.
+
+    ``executor`` is ``lean`` (:class:`LeanExecutor`) or ``stock`` (rclpy's
+    ``SingleThreadedExecutor``, kept for benchmarks that compare the two).
+    """
+    context = Context()
+    rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
+    executor = (SingleThreadedExecutor if executor == "stock" else LeanExecutor)(context=context)
+    stopping = False
+
+    def stop(_signum: int, _frame: Any) -> None:
+        nonlocal stopping
+        stopping = True
+        executor.wake()
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    nodes = []
+    code = 0
+    try:
+        for spec in specs:
+            cls = load_class(spec.cls)
+            node = cls(spec.name, namespace=spec.namespace, context=context,
+                       parameter_overrides=spec.parameters)
+            nodes.append(node)
+            executor.add_node(node)
+        while not stopping and context.ok():
+            executor.spin_once(timeout_sec=0.5)
+    except ParameterError as err:
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        code = EXIT_BAD_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+    return code
