@@ -21,11 +21,16 @@ Special cases (theta = 0, tangent drive directions of :mod:`omni_kinematics.geom
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 
-from omni_kinematics.geometry import RobotParams, wheel_angles, wheel_matrix, wrap_angle
+from omni_kinematics.geometry import (
+    RobotParams,
+    Vector3,
+    wheel_angles,
+    wheel_matrix,
+    wrap_angle,
+)
 
 _MAX_SUBSTEP = 1e-3  # s; RK4 substep bound, well below the 0.2 s and 0.6 s time constants
 _COS = tuple(math.cos(a) for a in wheel_angles())
@@ -67,7 +72,7 @@ class OmniDynamics:
         """``[x, y, theta, vx, vy, omega]`` in the field frame, shape (6,)."""
         return np.array([self.x, self.y, self.theta, self.vx, self.vy, self.omega])
 
-    def _clip(self, u: Sequence[float]) -> tuple[float, float, float]:
+    def _clip(self, u: Vector3) -> tuple[float, float, float]:
         if len(u) != 3:
             raise ValueError(f"OmniDynamics: {len(u)} voltages given; 3 are needed")
         if not all(math.isfinite(v) for v in u):
@@ -77,16 +82,16 @@ class OmniDynamics:
         return (u1, u2, u3)
 
     def wheel_ground_speeds(self) -> np.ndarray:
-        """Ground speed of each wheel along its drive direction, ``V = W S_dot``, m/s, shape (3,)."""
+        """Wheel ground speeds along the drive directions, ``V = W S_dot``, m/s, shape (3,)."""
         return wheel_matrix(self.theta, self.params.L) @ np.array([self.vx, self.vy, self.omega])
 
-    def wheel_forces(self, u: Sequence[float]) -> np.ndarray:
-        """Motor forces ``f = alpha clip(U) - beta V`` (eq. 14) at the current state, N, shape (3,)."""
+    def wheel_forces(self, u: Vector3) -> np.ndarray:
+        """Motor forces ``f = alpha clip(U) - beta V`` (eq. 14) at the current state, N, (3,)."""
         return self.params.alpha * np.array(self._clip(u)) - self.params.beta * (
             self.wheel_ground_speeds()
         )
 
-    def acceleration(self, u: Sequence[float]) -> np.ndarray:
+    def acceleration(self, u: Vector3) -> np.ndarray:
         """``[x_dd, y_dd, theta_dd]`` of eq. 15 at the current state for voltages ``u``."""
         _, _, _, ax, ay, aw = self._deriv(self.theta, self.vx, self.vy, self.omega, self._clip(u))
         return np.array([ax, ay, aw])
@@ -105,7 +110,7 @@ class OmniDynamics:
         aw = (p.alpha * p.L * (u[0] + u[1] + u[2]) - 2.0 * k * p.L * p.L * w) / p.J
         return (vx, vy, w, ax, ay, aw)
 
-    def step(self, u: Sequence[float], dt: float) -> None:
+    def step(self, u: Vector3, dt: float) -> None:
         """Advance by ``dt`` seconds with voltages ``u`` (V) held, RK4 with substeps <= 1 ms.
 
         Raises ValueError (state unchanged) for a non-finite voltage, a wrong count or a

@@ -5,11 +5,11 @@ at the robot's centre of mass O with wheel 1 on its x axis. All units SI, angles
 
 Departure from the chapter: the printed eq. 3-4 cannot be the drive directions used later.
 Eq. 3, ``D_i = R(theta) P_oi / L``, gives the radial (mounting) directions, and the values of eq. 4
-match neither radial nor tangential vectors. Eq. 9 (the second term of eq. 8 equals ``L theta_dot``),
-eq. 10 and eq. 16 all require ``D_i`` to be the tangent ``R(pi/2) P_oi / L`` in the body frame, so
-that is what this module uses: at ``theta = 0`` ``D1 = (0, 1)``, ``D2 = (-sin 60, -cos 60)``,
-``D3 = (sin 60, -cos 60)``. Eq. 7-8 also print ``phi`` and ``P_o`` where the rates ``phi_dot`` and
-``P_o_dot`` are meant.
+match neither radial nor tangential vectors. Eq. 9 (the second term of eq. 8 is
+``L theta_dot``), eq. 10 and eq. 16 all require ``D_i`` to be the tangent ``R(pi/2) P_oi / L`` in
+the body frame, so that is what this module uses: at ``theta = 0`` ``D1 = (0, 1)``,
+``D2 = (-sin 60, -cos 60)``, ``D3 = (sin 60, -cos 60)``. Eq. 7-8 also print ``phi`` and ``P_o``
+where the rates ``phi_dot`` and ``P_o_dot`` are meant.
 """
 
 from __future__ import annotations
@@ -17,8 +17,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
+from typing import TypeAlias
 
 import numpy as np
+
+Vector3: TypeAlias = Sequence[float] | np.ndarray
+"""Three per-wheel values: a sequence of floats or a shape (3,) array."""
 
 _TAU = 2.0 * math.pi
 _SPACING = (0.0, _TAU / 3.0, 2.0 * _TAU / 3.0)
@@ -31,8 +35,7 @@ def wrap_angle(a: float) -> float:
     """
     if not math.isfinite(a):
         raise ValueError(f"wrap_angle: angle {a!r} is not finite; a finite angle in rad is needed")
-    w = (a + math.pi) % _TAU - math.pi
-    # Float modulo can round up to exactly _TAU (e.g. a = -pi - 1e-17), giving +pi.
+    w = math.remainder(a, _TAU)  # exact, in [-pi, pi]; (a + pi) % tau - pi would round near +-pi
     return -math.pi if w >= math.pi else w
 
 
@@ -54,7 +57,7 @@ class RobotParams:
     """Motor force lost per m/s of wheel ground speed, N s/m (eq. 13-14); > 0."""
     u_max: float = 24.0
     """Largest motor voltage magnitude; commands are clipped to +-u_max, V; > 0."""
-    odo_L: float = 0.17
+    odo_L: float = 0.17  # noqa: N815  (the API's name for the chapter's L of eq. 39)
     """Distance of each passive odometry wheel from O, m (eq. 39); > 0."""
     odo_r: float = 0.025
     """Passive odometry wheel radius, m (eq. 39); > 0."""
@@ -74,12 +77,13 @@ class RobotParams:
 
     @classmethod
     def from_mapping(cls, d: Mapping[str, float]) -> RobotParams:
-        """Build from a parameter mapping (e.g. a YAML section); missing keys keep their defaults."""
+        """Build from a mapping (e.g. a YAML section); missing keys keep their defaults."""
         names = [f.name for f in fields(cls)]
         for key, value in d.items():
             if key not in names:
+                allowed = ", ".join(names)
                 raise ValueError(
-                    f"RobotParams: unknown key {key!r} = {value!r}; allowed keys: {', '.join(names)}"
+                    f"RobotParams: unknown key {key!r} = {value!r}; allowed keys: {allowed}"
                 )
         return cls(**d)
 
@@ -145,7 +149,7 @@ def wheel_speeds(
 
 
 def body_velocity(
-    phi_dot: Sequence[float],
+    phi_dot: Vector3,
     theta: float,
     L: float,
     r: float,

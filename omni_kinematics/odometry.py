@@ -9,7 +9,7 @@ with radius ``odo_r``. Their speeds follow eq. 11 with those values: ``phi_dot =
     y_dot     = (2 r / 3) * sum_i  cos(theta + b_i) phi_dot_i
     theta_dot = r / (3 L) * sum_i phi_dot_i                                   (eq. 39, third row)
 
-Written out as the chapter prints eq. 39 (``k = 1 / (3 sin(pi/3))``)::
+Written out in the chapter's form of eq. 39 (``k = 1 / (3 sin(pi/3))``, one sign corrected)::
 
     x_dot = r k [(cos(pi/3 + t) - cos(pi/3 - t)) p1 + (-cos t - cos(pi/3 + t)) p2
                  + (cos t + cos(pi/3 - t)) p3]
@@ -30,12 +30,12 @@ Disagreements with the printed eq. 39, found against the geometry (and tested):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 
 from omni_kinematics.geometry import (
     RobotParams,
+    Vector3,
     wheel_angles,
     wheel_matrix,
     wheel_matrix_inverse,
@@ -64,10 +64,10 @@ class PassiveOdometry:
 
     Each :meth:`update` takes the increments since the previous one. Because ``M(theta) S_dot``
     equals ``M(0)`` times the body-frame twist, the increments give the body-frame displacement
-    ``d_b`` and ``d_theta`` exactly. The field displacement is ``d_b`` turned by the midpoint heading
-    ``theta + d_theta / 2`` and scaled by the chord factor ``sin(h) / h``, ``h = d_theta / 2``: this
-    is the exact arc for an increment of constant body twist (the midpoint heading alone is off by
-    that factor, ~ d_theta^2 / 24).
+    ``d_b`` and ``d_theta`` exactly. The field displacement is ``d_b`` turned by the midpoint
+    heading ``theta + d_theta / 2`` and scaled by the chord factor ``sin(h) / h``,
+    ``h = d_theta / 2``: this is the exact arc for an increment of constant body twist (the
+    midpoint heading alone is off by that factor, about ``d_theta^2 / 24``).
     """
 
     def __init__(
@@ -114,7 +114,7 @@ class PassiveOdometry:
             raise ValueError(f"PassiveOdometry.reset: pose {(x, y, theta)!r} must be finite")
         self._x, self._y, self._theta = float(x), float(y), wrap_angle(theta)
 
-    def _body_displacement(self, d: Sequence[float]) -> tuple[float, float, float]:
+    def _body_displacement(self, d: Vector3) -> tuple[float, float, float]:
         """Body-frame ``(dx_b, dy_b, d_theta)`` from wheel angle increments (eq. 39 at theta=0)."""
         s, c = self._sin, self._cos
         k = 2.0 * self._r / 3.0
@@ -122,7 +122,7 @@ class PassiveOdometry:
         dy = k * (c[0] * d[0] + c[1] * d[1] + c[2] * d[2])
         return (dx, dy, self._r * (d[0] + d[1] + d[2]) / (3.0 * self._L))
 
-    def body_twist(self, dangles: Sequence[float], dt: float) -> tuple[float, float, float]:
+    def body_twist(self, dangles: Vector3, dt: float) -> tuple[float, float, float]:
         """Mean body-frame twist ``(vx_b, vy_b, omega)`` over ``dt`` s from angle increments."""
         _check_angles(dangles)
         if not math.isfinite(dt) or dt <= 0.0:
@@ -130,7 +130,7 @@ class PassiveOdometry:
         dx, dy, dth = self._body_displacement(dangles)
         return (dx / dt, dy / dt, dth / dt)
 
-    def update(self, angles: Sequence[float]) -> tuple[float, float, float]:
+    def update(self, angles: Vector3) -> tuple[float, float, float]:
         """Integrate cumulative encoder angles (rad); return the field pose ``(x, y, theta)``.
 
         The first call only latches the angles. Non-finite angles raise ValueError and leave the
@@ -153,7 +153,7 @@ class PassiveOdometry:
         return (self._x, self._y, self._theta)
 
 
-def _check_angles(angles: Sequence[float]) -> None:
+def _check_angles(angles: Vector3) -> None:
     if len(angles) != 3:
         raise ValueError(f"PassiveOdometry: {len(angles)} wheel angles given; 3 are needed")
     if not all(math.isfinite(v) for v in angles):
