@@ -5,7 +5,9 @@ from __future__ import annotations
 __all__ = ["NODES", "resolve"]
 
 #: short name -> ``module:Class``
-NODES: dict[str, str] = {}
+NODES: dict[str, str] = {
+    "odometry": "omni_kinematics.node:OdometryNode",
+}
 
 
 def resolve(kind: str) -> str:

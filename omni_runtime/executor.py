@@ -128,7 +128,7 @@ class LeanExecutor(Executor):
             if not task.done() and not task.executing():
                 task()
                 if task.done() and task.exception() is not None:
-                    raise task.exception()  # type: ignore[misc]
+                    raise task.exception()
         with self._tasks_lock:
             self._tasks = [t for t in self._tasks if not t[0].done()]
 
@@ -206,7 +206,7 @@ class LeanExecutor(Executor):
             else:
                 self._call(sub.callback, *info)
 
-    def _serve(self, srv: Service) -> None:
+    def _serve(self, srv: Any) -> None:
         try:
             request, header = srv.handle.service_take_request(srv.srv_type.Request)
         except InvalidHandle:
@@ -222,7 +222,7 @@ class LeanExecutor(Executor):
         else:
             srv.send_response(response, header)
 
-    def _receive(self, cli: Client) -> None:
+    def _receive(self, cli: Any) -> None:
         try:
             header, response = cli.handle.take_response(cli.srv_type.Response)
         except InvalidHandle:

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from omni_runtime import qos
 from omni_runtime.params import Param, declare_params
 
-__all__ = ["OmniNode", "all_finite", "stamp_to_sec", "sec_to_stamp"]
+__all__ = ["OmniNode", "all_finite", "sec_to_stamp", "stamp_to_sec"]
 
 
 def all_finite(values: Sequence[float]) -> bool:

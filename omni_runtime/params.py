@@ -123,10 +123,9 @@ def _coerce(spec: Param, value: Any) -> Any:
     """YAML writes 1 for 1.0: accept an integer where a float is declared."""
     if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
-    if isinstance(spec.default, list) and spec.default and isinstance(spec.default[0], float):
-        if isinstance(value, (list, tuple)):
-            return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                    for v in value]
+    floats = isinstance(spec.default, list) and spec.default and isinstance(spec.default[0], float)
+    if floats and isinstance(value, (list, tuple)):
+        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
     return value
 
 

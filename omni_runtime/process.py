@@ -43,7 +43,8 @@ def load_class(path: str) -> type:
     module_name, _, attr = path.partition(":")
     if not module_name or not attr:
         raise ValueError(f"node class {path!r} is not of the form module:Class")
-    return getattr(importlib.import_module(module_name), attr)  # type: ignore[no-any-return]
+    cls: type = getattr(importlib.import_module(module_name), attr)
+    return cls
 
 
 def run_nodes(
@@ -57,13 +58,13 @@ def run_nodes(
     context = Context()
     rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
                signal_handler_options=SignalHandlerOptions.NO)
-    executor = (SingleThreadedExecutor if executor == "stock" else LeanExecutor)(context=context)
+    spinner = (SingleThreadedExecutor if executor == "stock" else LeanExecutor)(context=context)
     stopping = False
 
     def stop(_signum: int, _frame: Any) -> None:
         nonlocal stopping
         stopping = True
-        executor.wake()
+        spinner.wake()
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
@@ -75,16 +76,16 @@ def run_nodes(
             node = cls(spec.name, namespace=spec.namespace, context=context,
                        parameter_overrides=spec.parameters)
             nodes.append(node)
-            executor.add_node(node)
+            spinner.add_node(node)
         while not stopping and context.ok():
-            executor.spin_once(timeout_sec=0.5)
+            spinner.spin_once(timeout_sec=0.5)
     except ParameterError as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         code = EXIT_BAD_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown(timeout_sec=1.0)
+        spinner.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
         context.try_shutdown()

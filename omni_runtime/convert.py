@@ -1,0 +1,19 @@
+"""Conversions between ROS message types and the cores' plain floats (planar poses)."""
+
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import Quaternion
+
+__all__ = ["quaternion_to_yaw", "yaw_to_quaternion"]
+
+
+def yaw_to_quaternion(yaw: float) -> Quaternion:
+    """Rotation about +z by ``yaw`` rad."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def quaternion_to_yaw(q: Quaternion) -> float:
+    """Yaw (rotation about +z) of ``q``, in (-pi, pi]."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
