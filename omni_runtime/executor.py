@@ -114,7 +114,7 @@ class LeanExecutor(Executor):
             self._start_coroutine(result)
 
     def _start_coroutine(self, coro: Coroutine[Any, Any, Any]) -> None:
-        task = Task(lambda: coro, executor=self)
+        task = Task(coro, executor=self)
         with self._tasks_lock:
             self._tasks.append((task, None, None))
         self._run_tasks()

@@ -1,0 +1,69 @@
+"""LeanExecutor serves subscriptions, sim-time timers, services, guard conditions and coroutines."""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from omni_runtime import qos
+from omni_runtime.node import sec_to_stamp
+from omni_runtime.testing import RosHarness
+
+
+def test_timer_on_sim_time_follows_clock(ros: RosHarness) -> None:
+    node = ros.add_node(Node, "sim_timer",
+                        parameter_overrides=[Parameter("use_sim_time", value=True)])
+    fired: list[float] = []
+    node.create_timer(0.1, lambda: fired.append(node.get_clock().now().nanoseconds * 1e-9))
+    clock = ros.publisher(Clock, "/clock", qos.SENSOR)
+    ros.wait_for_subscribers(clock)
+    ros.spin_for(0.3)
+    assert fired == [], "a sim-time timer fired before /clock moved"
+    for k in range(1, 11):
+        clock.publish(Clock(clock=sec_to_stamp(0.05 * k)))
+        ros.spin_for(0.03)
+    ros.spin_until(lambda: len(fired) >= 4, timeout=5.0, what="4 timer calls",
+                   status=lambda: f"fired at {fired}")
+    # 0.5 s of sim time passed: the 0.1 s timer ran about 5 times, each at sim time
+    assert 4 <= len(fired) <= 6, fired
+    assert all(0.0 < t <= 0.5 + 1e-9 for t in fired), fired
+
+
+def test_parameter_services_and_coroutine_callbacks(ros: RosHarness) -> None:
+    target = ros.add_node(Node, "target")
+    target.declare_parameter("gain", 1.0)
+    client = AsyncParameterClient(ros.io, "/target")
+    ros.spin_until(lambda: client.services_are_ready(), what="parameter services")
+    future = client.set_parameters([Parameter("gain", value=2.5)])
+    ros.spin_until(future.done, what="set_parameters response")
+    assert future.result().results[0].successful
+    assert target.get_parameter("gain").value == 2.5
+
+    got: list[str] = []
+
+    async def on_message(msg: String) -> None:  # coroutine callbacks run as tasks
+        got.append(msg.data)
+
+    ros.io.create_subscription(String, "/async", on_message, qos.COMMAND)
+    pub = ros.publisher(String, "/async")
+    ros.wait_for_subscribers(pub)
+    pub.publish(String(data="hello"))
+    ros.spin_until(lambda: got == ["hello"], what="the coroutine callback")
+
+
+def test_guard_condition_and_entities_created_while_spinning(ros: RosHarness) -> None:
+    calls: list[int] = []
+    guard = ros.io.create_guard_condition(lambda: calls.append(1))
+    ros.spin_for(0.05)
+    guard.trigger()
+    ros.spin_until(lambda: calls == [1], what="the guard condition callback")
+    # a subscription created after spinning started is picked up (wait set rebuilt)
+    got: list[str] = []
+    ros.io.create_subscription(String, "/late", lambda m: got.append(m.data), qos.COMMAND)
+    pub = ros.publisher(String, "/late")
+    ros.wait_for_subscribers(pub)
+    pub.publish(String(data="x"))
+    ros.spin_until(lambda: got == ["x"], what="a message on a late subscription")
