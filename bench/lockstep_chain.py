@@ -74,7 +74,7 @@ class TickSource(OmniNode):
             pub.publish(msg)
 
     def _on_voltages(self, msg: MotorVoltages) -> None:
-        if self._done or msg.tick != self._tick:
+        if self._done or _tick_of(msg.header.stamp) != self._tick:
             return
         self._answered += 1
         if self._answered < len(self._pubs):
@@ -122,7 +122,7 @@ class PoseRelay(OmniNode):
 
 
 class VoltageRelay(OmniNode):
-    """pose -> motor_voltages, tick from the stamp."""
+    """pose -> motor_voltages, stamp copied."""
 
     def __init__(self, name: str, **kw: Any) -> None:
         super().__init__(name, **kw)
@@ -130,7 +130,7 @@ class VoltageRelay(OmniNode):
         self.create_subscription(PoseWithCovarianceStamped, "pose", self._on, qos.SENSOR)
 
     def _on(self, msg: PoseWithCovarianceStamped) -> None:
-        out = MotorVoltages(tick=_tick_of(msg.header.stamp))
+        out = MotorVoltages()
         out.header.stamp = msg.header.stamp
         self._pub.publish(out)
 

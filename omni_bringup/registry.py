@@ -6,6 +6,8 @@ __all__ = ["NODES", "resolve"]
 
 #: short name -> ``module:Class``
 NODES: dict[str, str] = {
+    "control": "omni_control.node:ControlNode",
+    "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
     "odometry": "omni_kinematics.node:OdometryNode",
 }
 

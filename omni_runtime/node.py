@@ -70,12 +70,15 @@ class OmniNode(Node):
             cli_args=cli_args,
             parameter_overrides=overrides or None,
         )
-        self.params: dict[str, Any] = declare_params(self, self.PARAMS)
+        self.params: dict[str, Any] = declare_params(self, self.PARAMS, self.on_parameters_changed)
         self.rejections: Counter[str] = Counter()
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE)
         self._diag_timer = self.create_timer(
             1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+
+    def on_parameters_changed(self, names: list[str]) -> None:
+        """Called after a run-time change of ``names`` was accepted; nodes override it."""
 
     def reject(self, reason: str) -> None:
         """Count and log a refused input (a NaN, an out-of-range value, a stale stamp ...)."""

@@ -10,7 +10,7 @@ A bad value set at run time is refused the same way through the set-parameters s
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -129,8 +129,16 @@ def _coerce(spec: Param, value: Any) -> Any:
     return value
 
 
-def declare_params(node: Node, specs: Iterable[Param]) -> dict[str, Any]:
-    """Declare ``specs`` on ``node``; return their values. Raises :class:`ParameterError`."""
+def declare_params(
+    node: Node,
+    specs: Iterable[Param],
+    on_change: Callable[[list[str]], None] | None = None,
+) -> dict[str, Any]:
+    """Declare ``specs`` on ``node``; return their values. Raises :class:`ParameterError`.
+
+    The returned dict follows accepted run-time changes; ``on_change`` is then called with the
+    names that changed.
+    """
     by_name = {s.name: s for s in specs}
     overrides: Mapping[str, Parameter] = node._parameter_overrides
     values: dict[str, Any] = {}
@@ -165,9 +173,12 @@ def declare_params(node: Node, specs: Iterable[Param]) -> dict[str, Any]:
         return out
 
     def remember(params: list[Parameter]) -> None:
+        changed = [p.name for p in params if p.name in by_name]
         for p in params:
             if p.name in by_name:
                 values[p.name] = p.value
+        if changed and on_change is not None:
+            on_change(changed)
 
     node.add_pre_set_parameters_callback(coerce)
     node.add_on_set_parameters_callback(validate)

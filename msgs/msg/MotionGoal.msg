@@ -7,10 +7,11 @@ uint8 PATH = 3        # follow the waypoints in order
 uint8 TRAJECTORY = 4  # follow the waypoints at their times t (time-parameterised)
 uint8 VELOCITY = 5    # move with velocity
 
-uint8 HEADING_FIXED = 0          # keep heading (or waypoints' theta)
+uint8 HEADING_FIXED = 0          # turn to heading
 uint8 HEADING_FACE_POINT = 1     # face face_x, face_y
-uint8 HEADING_ALONG_PATH = 2     # face the direction of travel
-uint8 HEADING_CONSTANT_RATE = 3  # rotate at heading_rate
+uint8 HEADING_ALONG_PATH = 2     # face the direction of travel, plus heading as an offset
+uint8 HEADING_CONSTANT_RATE = 3  # rotate at heading_rate while the goal moves
+uint8 HEADING_HOLD = 4           # keep the heading the robot had when the goal started
 
 uint8 FRAME_FIELD = 0
 uint8 FRAME_BODY = 1
@@ -21,12 +22,13 @@ std_msgs/Header header
 uint32 goal_id
 # Kind of goal [enum STOP..VELOCITY].
 uint8 type
-# Target points, field frame.
+# Target points, field frame (theta and t are used by TRAJECTORY goals only).
 Waypoint[] waypoints
 # For VELOCITY goals: velocity [m/s, rad/s] in velocity_frame.
 geometry_msgs/Twist velocity
 uint8 velocity_frame
-# Heading mode [enum HEADING_*], target heading [rad], point to face (field) [m], rate [rad/s].
+# Heading mode [enum HEADING_*], target heading or ALONG_PATH offset [rad],
+# point to face (field) [m], rate [rad/s].
 uint8 heading_mode
 float64 heading
 float64 face_x

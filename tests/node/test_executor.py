@@ -47,7 +47,7 @@ def test_parameter_services_and_coroutine_callbacks(ros: RosHarness) -> None:
     async def on_message(msg: String) -> None:  # coroutine callbacks run as tasks
         got.append(msg.data)
 
-    ros.io.create_subscription(String, "/async", on_message, qos.COMMAND)
+    ros.io.create_subscription(String, "/async", on_message, qos.COMMAND)  # type: ignore[arg-type]
     pub = ros.publisher(String, "/async")
     ros.wait_for_subscribers(pub)
     pub.publish(String(data="hello"))
@@ -62,7 +62,8 @@ def test_guard_condition_and_entities_created_while_spinning(ros: RosHarness) ->
     ros.spin_until(lambda: calls == [1], what="the guard condition callback")
     # a subscription created after spinning started is picked up (wait set rebuilt)
     got: list[str] = []
-    ros.io.create_subscription(String, "/late", lambda m: got.append(m.data), qos.COMMAND)
+    ros.io.create_subscription(String, "/late", lambda m: got.append(m.data),  # type: ignore[attr-defined]
+                               qos.COMMAND)
     pub = ros.publisher(String, "/late")
     ros.wait_for_subscribers(pub)
     pub.publish(String(data="x"))

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>omni_bringup</name>
+  <version>0.1.0</version>
+  <description>Bringup of omni-soccer: launcher (omni-launch), omni-node, match runner, configs.</description>
+  <maintainer email="maintainers@omni-soccer.org">omni-soccer maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>omni_control</exec_depend>
+  <exec_depend>omni_runtime</exec_depend>
+  <!-- node classes loaded at run time by the registry -->
+  <exec_depend>omni_kinematics</exec_depend>
+  <exec_depend>sim_bridge</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
