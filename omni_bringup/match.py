@@ -1,0 +1,247 @@
+"""``make match``: the largest end-to-end piece of omni-soccer that exists, until omni-match does.
+
+omni-match (issue 7) needs the simulator, vision, localization and the team AI (issues 4-6).
+Until they land this runs what exists, and says so: eight robots (4 cyan, 4 magenta), each its
+own process with the odometry and control nodes, driven in lockstep by the model bridge (the
+chapter's eq. 15 plant, with the chapter's feedback noise on the pose, Fig. 6 / eq. 42-43), over
+Fast DDS, through the launcher in the chosen grouping. Every robot runs one of the chapter's
+section 8 experiments: the 1 m line, the pure rotation, the sinusoid A near the centre and the
+sinusoids B and C near the field's edges. At the end it prints the tracking figures, measured on
+the ground truth, beside the chapter's.
+
+    python -m omni_bringup.match [--grouping per-robot] [--seed 1] [--domain-id 90] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["main"]
+
+CALIBRATED_GAINS = {  # what omni-calibrate finds for the default robot (see README)
+    "position.kp": 111.17, "position.ki": 0.1067, "position.kd": 25.51,
+    "heading.kp": 20.61, "heading.kd": 2.413,
+}
+
+
+@dataclass
+class Task:
+    """One robot's experiment: namespace, start pose, goal, reference path, chapter figure."""
+
+    ns: str
+    experiment: str  # line: deviation across the (infinite) line; curves: from the curve
+    start: tuple[float, float, float]
+    goal: Any  # omni_msgs/MotionGoal
+    path: np.ndarray  # (N, 2) reference points for the deviation measure
+    heading: float | None  # reference heading for the rotation experiment
+    chapter: str
+
+
+def _tasks() -> list[Task]:
+    from omni_msgs.msg import MotionGoal, Waypoint
+
+    from omni_control.goals import Heading, Limits, sinusoid
+
+    tasks = []
+    names = [f"/{team}/r{i}" for team in ("cyan", "magenta") for i in range(1, 5)]
+    line_y = (-3.0, 3.0)
+    for k, y in enumerate(line_y):  # the 1 m line, near the centre line's ends
+        g = MotionGoal(goal_id=1, type=MotionGoal.LINE, waypoints=[Waypoint(x=0.5, y=y)],
+                       heading_mode=MotionGoal.HEADING_HOLD)
+        tasks.append(Task(names[k], "line", (-0.5, y, 0.0), g,
+                          np.array([[-50.0, y], [50.0, y]]), None, "8 cm deviation, 4 cm final"))
+    for k, x in enumerate((-4.5, 4.5)):  # the pure rotation
+        g = MotionGoal(goal_id=1, type=MotionGoal.POINT, waypoints=[Waypoint(x=x, y=0.0)],
+                       heading_mode=MotionGoal.HEADING_FIXED, heading=math.pi / 2,
+                       max_omega=50.0)  # a step, as the chapter's experiment
+        tasks.append(Task(names[2 + k], "rotation", (x, 0.0, 0.0), g, np.array([[x, 0.0]]),
+                          math.pi / 2, "0.03 pi rad"))
+    curves = {"sinusoid A": (0.0, 0.0), "sinusoid B": (0.0, 2.2), "sinusoid C": (0.0, -2.2)}
+    for k, (label, centre) in enumerate(curves.items()):
+        traj = sinusoid(center=centre, wavelength=5.0, amplitude=3.5 if k == 0 else 3.0,
+                        limits=Limits(v_max=1.2, a_max=1.5), heading=Heading.constant_rate(0.6))
+        ts = np.linspace(0.0, traj.duration_s, 80)
+        pts = [traj.fn(float(t)) for t in ts]
+        g = MotionGoal(goal_id=1, type=MotionGoal.TRAJECTORY,
+                       waypoints=[Waypoint(x=p[0], y=p[1], t=float(t)) for p, t in zip(pts, ts,
+                                                                                      strict=True)],
+                       heading_mode=MotionGoal.HEADING_CONSTANT_RATE, heading_rate=0.6)
+        dense = np.array([traj.fn(float(t))[:2] for t in np.linspace(0, traj.duration_s, 2000)])
+        tasks.append(Task(names[4 + k], label, (pts[0][0], pts[0][1], 0.0), g, dense, None,
+                          "10-12 cm" if k == 0 else "23 cm"))
+    g = MotionGoal(goal_id=1, type=MotionGoal.PATH, heading_mode=MotionGoal.HEADING_ALONG_PATH,
+                   waypoints=[Waypoint(x=x, y=y) for x, y in ((-5.0, -1.0), (-3.0, -1.0),
+                                                              (-3.0, 1.0), (-5.0, 1.0))])
+    tasks.append(Task(names[7], "path", (-5.0, -1.0, 0.0), g,
+                      np.array([[-5, -1], [-3, -1], [-3, 1], [-5, 1]], dtype=float), None, "-"))
+    return tasks
+
+
+def _deviation(points: np.ndarray, path: np.ndarray) -> float:
+    """Largest distance of ``points`` from the polyline ``path``."""
+    if len(path) == 1:
+        return float(np.max(np.hypot(*(points - path[0]).T)))
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.clip(((points[:, None, :] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12),
+                0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return float(np.min(np.hypot(*(points[:, None, :] - closest).transpose(2, 0, 1)),
+                        axis=1).max())
+
+
+def _sim_time(truth: list[Any]) -> float:
+    return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0
+
+
+def run(grouping: str, seed: int, domain_id: int, timeout: float,
+        sim_seconds: float) -> dict[str, Any]:
+    import rclpy
+    from omni_msgs.msg import GroundTruth, MotionStatus
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from omni_bringup.launcher import Supervisor, group_nodes
+    from omni_runtime import qos
+    from omni_runtime.executor import LeanExecutor
+    from omni_runtime.process import NodeSpec
+
+    tasks = _tasks()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    specs = [NodeSpec("sim_bridge.model_node:ModelBridgeNode", "model_bridge", "", {
+        "robots": [t.ns for t in tasks], "poses": [v for t in tasks for v in t.start],
+        "pose_noise_xy": 0.01, "pose_noise_theta": 0.01, "seed": seed,
+        "lockstep_timeout": 2.0}, group="sim")]
+    for t in tasks:
+        control = dict(CALIBRATED_GAINS)
+        if t.experiment == "rotation":  # the chapter's experiment is a step, not a profile
+            control["limits.alpha_max"] = 500.0
+        specs.append(NodeSpec("omni_kinematics.node:OdometryNode", "odometry", t.ns, group=t.ns))
+        specs.append(NodeSpec("omni_control.node:ControlNode", "control", t.ns, control,
+                              group=t.ns))
+    os.environ.update(env)
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    observer = Node("match_observer", context=context)
+    executor = LeanExecutor(context=context)
+    executor.add_node(observer)
+    truth: list[Any] = []
+    done: dict[str, float] = {}
+    observer.create_subscription(GroundTruth, "/sim/ground_truth", truth.append, qos.SENSOR)
+    goal_pubs = {}
+    for t in tasks:
+        def on_status(msg: Any, ns: str = t.ns) -> None:
+            if msg.status == MotionStatus.REACHED and ns not in done:
+                done[ns] = _sim_time(truth)
+        observer.create_subscription(MotionStatus, f"{t.ns}/motion_status", on_status, qos.STATE)
+        goal_pubs[t.ns] = observer.create_publisher(type(t.goal), f"{t.ns}/motion_goal",
+                                                    qos.LATCHED)
+    for t in tasks:
+        goal_pubs[t.ns].publish(t.goal)  # latched: the controllers get them when they start
+    supervisor = Supervisor(group_nodes(specs, grouping), env=env, restart=False,
+                            log=lambda m: None)
+    wall0 = time.monotonic()
+    supervisor.start()
+    try:
+        end = wall0 + timeout
+        last_print = 0.0
+        while (len(done) < len(tasks) and time.monotonic() < end and supervisor.failed is None
+               and _sim_time(truth) < sim_seconds):
+            executor.spin_once(timeout_sec=0.05)
+            supervisor.poll()
+            now = time.monotonic()
+            if truth and now - last_print > 2.0:
+                last_print = now
+                print(f"  sim {_sim_time(truth):6.1f} s | wall {now - wall0:5.1f} s | "
+                      f"{len(done)}/{len(tasks)} goals reached", flush=True)
+        for _ in range(20):  # a last second of ground truth after the final REACHED
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        supervisor.stop()
+        observer.destroy_node()
+        context.try_shutdown()
+    if supervisor.failed:
+        raise RuntimeError(supervisor.failed)
+    wall = time.monotonic() - wall0
+    return _summary(tasks, truth, done, wall, grouping)
+
+
+def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wall: float,
+             grouping: str) -> dict[str, Any]:
+    if not truth:
+        raise RuntimeError("no ground truth arrived: the simulator did not run")
+    index = {f"/{r.team}/{r.robot}": i for i, r in enumerate(truth[0].robots)}
+    sim = _sim_time(truth)
+    rows = []
+    for t in tasks:
+        i = index[t.ns]
+        xy = np.array([(m.robots[i].x, m.robots[i].y) for m in truth])
+        th = np.array([m.robots[i].theta for m in truth])
+        row: dict[str, Any] = {"robot": t.ns, "experiment": t.experiment, "chapter": t.chapter,
+                               "reached_at_s": done.get(t.ns)}
+        if t.experiment == "rotation" and t.heading is not None:
+            # as bench/bench_control.py: from the first time the heading reaches the set angle
+            err = np.angle(np.exp(1j * (th - t.heading)))
+            crossed = np.nonzero(err >= 0.0)[0]
+            after = np.abs(err[crossed[0]:]) if crossed.size else np.abs(err[-1:])
+            row["max_heading_error_rad"] = float(after.max())
+        else:
+            row["max_deviation_m"] = _deviation(xy, t.path)
+            end = np.array([t.goal.waypoints[-1].x, t.goal.waypoints[-1].y])
+            row["final_error_m"] = float(np.hypot(*(xy[-1] - end)))
+        rows.append(row)
+    return {"grouping": grouping, "sim_seconds": sim, "wall_seconds": wall,
+            "real_time_factor": sim / wall if wall > 0 else 0.0, "robots": rows}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="make match", description=(__doc__ or "").split("\n")[0])
+    parser.add_argument("--grouping", default="per-robot",
+                        choices=("per-robot", "per-node", "single"))
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--domain-id", type=int, default=90)
+    parser.add_argument("--timeout", type=float, default=300.0, help="wall seconds at most")
+    parser.add_argument("--sim-seconds", type=float, default=30.0, help="sim seconds at most")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    if not 0 <= args.domain_id <= 101:
+        parser.error("--domain-id must be in 0..101")
+    print("omni-match (issue 7) is not built yet: it needs the simulator, vision, localization "
+          "and the team AI.\nRunning the largest end-to-end piece that exists: 8 robots, each "
+          "its own process with odometry + control,\nin lockstep with the model bridge (eq. 15 "
+          "plant, chapter feedback noise), doing the chapter's section 8 experiments.",
+          flush=True)
+    try:
+        summary = run(args.grouping, args.seed, args.domain_id, args.timeout, args.sim_seconds)
+    except RuntimeError as err:
+        print(f"match failed: {err}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"\n{summary['sim_seconds']:.1f} s of sim time in {summary['wall_seconds']:.1f} s "
+          f"wall ({summary['real_time_factor']:.2f}x real time, grouping {summary['grouping']})")
+    print(f"{'robot':12s} {'experiment':11s} {'max deviation':>14s} {'final error':>12s}  "
+          f"{'chapter':s}")
+    for r in summary["robots"]:
+        dev = (f"{r['max_heading_error_rad']:.3f} rad" if "max_heading_error_rad" in r
+               else f"{r['max_deviation_m'] * 100:.1f} cm")
+        fin = f"{r['final_error_m'] * 100:.1f} cm" if "final_error_m" in r else "-"
+        flag = "" if r["reached_at_s"] is not None else "  (not reached)"
+        print(f"{r['robot']:12s} {r['experiment']:11s} {dev:>14s} {fin:>12s}  {r['chapter']}"
+              f"{flag}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
