@@ -7,6 +7,9 @@
   <maintainer email="maintainers@omni-soccer.org">omni-soccer maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>omni_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>omni_control</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
   <!-- node classes loaded at run time by the registry -->
