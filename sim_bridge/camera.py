@@ -1,0 +1,453 @@
+"""Omni-camera renderer of the simulator: the known scene projected through the mirror model
+(``omni_vision.mirror``, eq. 31-32), in numpy/OpenCV, no pybullet and no ROS.
+
+Why not pybullet: its TinyRenderer costs 3.3 ms for one small pinhole view and ``rayTestBatch``
+40 ms for 14,400 rays (shared/ENVIRONMENT.md), while a match needs 8 cameras x 30 Hz = 240 images
+per simulated second. The scene here is the field (``FieldGeometry``) plus the bodies' poses.
+
+How (polar rendering; ``python bench/bench_camera.py`` measures it):
+
+1. A polar buffer has one row per bearing (``bearing_samples``, 0.5 deg by default) and one column
+   per image radius (``radial_samples``, about 1 px), i.e. per elevation of the linear mirror
+   map, so each column below the horizon has one fixed ground distance.
+2. Carpet: a top-down texture of the carpet and its white lines is rasterised once
+   (``texture_resolution``, 2 cm). Each frame one ``cv2.transform`` moves the precomputed ground
+   points of all polar samples (base_link) into texture coordinates for the pose, and one
+   ``cv2.remap`` looks the carpet up; beyond the texture is the floor outside the boundary.
+   Above the horizon is ``background``.
+3. Vertical objects: for every object and bearing row the 2-D ray meets the object at one
+   horizontal distance t (all objects and rows at once, in numpy), and the object covers the
+   samples of the row whose ray height ``focus_height + t tan(elevation)`` lies on it. Each row
+   is painted in painter's order, farthest object first (layer by layer over all rows): exact
+   occlusion, since in one row every object is a single surface at one distance. Goals are boxes:
+   a back wall and two side walls (goal colour inside, ``goal_outside`` outside; no roof: it is
+   above the viewpoint), two posts (cylinders) and a crossbar, all in the goal colour; corner
+   flags are cylinders with three equal bands (``FieldGeometry.flags()``, bottom to top); robots
+   (``RobotDisc``) are dark cylinders with the team marker band near the top and a dark top face
+   (seen since the top is below the viewpoint); the ball is a sphere (exact silhouette).
+4. One ``cv2.remap`` with a precomputed fixed-point map turns the polar buffer into the omni
+   image; outside ``[r_min, r_max]`` it shows ``mask``: the disc in the centre is the robot's own
+   body and camera seen in the mirror (the rendering robot is not otherwise drawn), the corners are
+   outside the mirror.
+5. Optional pixel noise: additive zero-mean Gaussian, ``noise_std`` grey levels, rounded to
+   integers, from ``numpy.random.default_rng(seed)``: a pool of two images' worth of samples is
+   drawn once, and each image takes the window of it at a fresh random offset (a new normal draw
+   per image would cost 1.7 ms, more than the rendering). Within an image the noise is
+   independent per pixel and channel; across images a pixel gets a different sample unless two
+   offsets coincide. The default palette stays within grey levels 16..240, so the clipping at
+   0 and 255 leaves the mean unchanged for small noise. Same seed, same images.
+
+Limits: the carpet is point-sampled, so near the horizon, where one sample spans a metre of
+ground, lines alias; shadows, lighting and lens blur are not modelled (``interpolation="linear"``
+smooths edges by one sample).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from omni_runtime.field import FieldGeometry
+from omni_vision.mirror import MirrorModel
+
+__all__ = ["MARKER_GAP", "MARKER_HEIGHT", "OmniCameraRenderer", "Palette", "RobotDisc"]
+
+RGB = tuple[int, int, int]
+
+MARKER_HEIGHT = 0.10
+"""Height of a robot's team marker band, m."""
+MARKER_GAP = 0.03
+"""Gap from the band's top to the robot's top, m."""
+
+
+@dataclass(frozen=True)
+class Palette:
+    """RGB colours of the rendered scene (0..255 each). Invalid values raise ValueError."""
+
+    carpet: RGB = (40, 140, 50)
+    """Green carpet, inside the boundary (field plus margin)."""
+    line: RGB = (235, 235, 235)
+    """White lines: touch and goal lines, centre line and circle, penalty areas."""
+    yellow: RGB = (230, 200, 30)
+    """Yellow goal (at -x) and the yellow flag bands."""
+    blue: RGB = (30, 70, 200)
+    """Blue goal (at +x) and the blue flag bands."""
+    ball: RGB = (240, 120, 20)
+    """Orange ball."""
+    cyan: RGB = (30, 200, 220)
+    """Team marker of the cyan team."""
+    magenta: RGB = (210, 40, 170)
+    """Team marker of the magenta team."""
+    robot: RGB = (30, 30, 30)
+    """Dark robot bodies."""
+    goal_outside: RGB = (170, 170, 170)
+    """Outer faces of the goals' back and side walls."""
+    outside: RGB = (70, 70, 70)
+    """Floor beyond the carpet's boundary."""
+    background: RGB = (50, 50, 60)
+    """Everything above the horizon that is not a modelled object."""
+    mask: RGB = (16, 16, 16)
+    """The robot's own body in the image centre, and the image outside the mirror."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            ok = isinstance(value, (tuple, list)) and len(value) == 3 and all(
+                isinstance(c, (int, np.integer)) and not isinstance(c, bool) and 0 <= c <= 255
+                for c in value)
+            if not ok:
+                raise ValueError(f"Palette.{f.name} = {value!r}: three integers 0..255 (R, G, B) "
+                                 "are needed")
+            object.__setattr__(self, f.name, tuple(int(c) for c in value))
+
+
+@dataclass(frozen=True)
+class RobotDisc:
+    """A robot as the camera sees it: a cylinder at (x, y) in the field frame, m."""
+
+    x: float
+    y: float
+    radius: float = 0.25
+    height: float = 0.6
+    team: Literal["cyan", "magenta"] = "cyan"
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "radius", "height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise ValueError(f"RobotDisc.{name} = {value!r}: a finite number is needed")
+            object.__setattr__(self, name, float(value))
+        if self.radius <= 0.0:
+            raise ValueError(f"RobotDisc.radius = {self.radius!r}: a radius > 0 m is needed")
+        if self.height <= MARKER_HEIGHT + MARKER_GAP:
+            raise ValueError(f"RobotDisc.height = {self.height!r}: more than "
+                             f"{MARKER_HEIGHT + MARKER_GAP} m (the marker band) is needed")
+        if self.team not in ("cyan", "magenta"):
+            raise ValueError(f"RobotDisc.team = {self.team!r}: 'cyan' or 'magenta' is needed")
+
+
+def _rgb(c: RGB) -> np.ndarray:
+    return np.array(c, dtype=np.uint8)
+
+
+def _finite_tuple(name: str, value: Sequence[float], n: int) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"render: {name} = {value!r}: {n} finite numbers are needed") from None
+    if len(out) != n or not all(math.isfinite(v) for v in out):
+        raise ValueError(f"render: {name} = {value!r}: {n} finite numbers are needed")
+    return out
+
+
+class OmniCameraRenderer:
+    """Renders the omni-camera image of a robot at a pose (module doc: how, and the limits).
+
+    ``render`` returns a ``(mirror.height, mirror.width, 3)`` uint8 RGB image following the
+    conventions of ``omni_vision.mirror``. Not thread-safe: it reuses its buffers.
+    """
+
+    def __init__(self, field: FieldGeometry, mirror: MirrorModel,
+                 colours: Palette | None = None, noise_std: float = 0.0, seed: int = 0, *,
+                 bearing_samples: int = 720, radial_samples: int | None = None,
+                 texture_resolution: float = 0.02,
+                 interpolation: Literal["nearest", "linear"] = "nearest") -> None:
+        if isinstance(noise_std, bool) or not isinstance(noise_std, (int, float)) \
+                or not math.isfinite(noise_std) or not 0.0 <= noise_std <= 64.0:
+            raise ValueError(f"OmniCameraRenderer.noise_std = {noise_std!r}: grey levels in "
+                             "[0, 64] are needed")
+        if isinstance(bearing_samples, bool) or not isinstance(bearing_samples, int) \
+                or not 36 <= bearing_samples <= 8192:
+            raise ValueError(f"OmniCameraRenderer.bearing_samples = {bearing_samples!r}: an "
+                             "integer in [36, 8192] is needed")
+        if radial_samples is None:
+            radial_samples = max(8, math.ceil(mirror.rho_max - mirror.rho_min))
+        if isinstance(radial_samples, bool) or not isinstance(radial_samples, int) \
+                or not 8 <= radial_samples <= 8192:
+            raise ValueError(f"OmniCameraRenderer.radial_samples = {radial_samples!r}: an "
+                             "integer in [8, 8192] is needed")
+        if isinstance(texture_resolution, bool) \
+                or not isinstance(texture_resolution, (int, float)) \
+                or not 0.002 <= texture_resolution <= 0.2:
+            raise ValueError(f"OmniCameraRenderer.texture_resolution = {texture_resolution!r}: "
+                             "a texel size in [0.002, 0.2] m is needed")
+        if interpolation not in ("nearest", "linear"):
+            raise ValueError(f"OmniCameraRenderer.interpolation = {interpolation!r}: 'nearest' "
+                             "or 'linear' is needed")
+        self.field = field
+        self.mirror = mirror
+        self.colours = colours if colours is not None else Palette()
+        self.noise_std = float(noise_std)
+        self._rng = np.random.default_rng(seed)
+        self._nb = bearing_samples
+        self._nr = radial_samples
+        self._db = 2.0 * math.pi / bearing_samples
+        self._res = float(texture_resolution)
+        pal = self.colours
+
+        # polar samples: row j is bearing -pi + j db, column k radius r_min + (k + 1/2) dr
+        m = mirror
+        self._dr = (m.rho_max - m.rho_min) / self._nr
+        radii = m.rho_min + (np.arange(self._nr) + 0.5) * self._dr
+        self._elev = m.radius_to_elevation_array(radii)
+        self._tan = np.tan(self._elev)
+        self._nground = int(np.count_nonzero(self._elev < 0.0))
+        bearings = -math.pi + np.arange(self._nb) * self._db
+        self._cb = np.cos(bearings)
+        self._sb = np.sin(bearings)
+        dist = m.focus_height / np.tan(-self._elev[:self._nground])
+        self._ground = np.dstack([np.outer(self._cb, dist),
+                                  np.outer(self._sb, dist)]).astype(np.float32)
+
+        # polar buffer: column 0 and nr + 1 are the mask, row nb repeats row 0 (wrap)
+        self._polar = np.empty((self._nb + 1, self._nr + 2, 3), np.uint8)
+        self._polar[:, 0] = pal.mask
+        self._polar[:, -1] = pal.mask
+        self._scene = self._polar[:self._nb, 1:self._nr + 1]
+        self._outside = tuple(float(c) for c in pal.outside)
+        self._texture, self._x0, self._y0 = self._rasterise(field, pal, self._res)
+
+        # final map: image pixel -> (radius column, bearing row) of the polar buffer
+        vv, uu = np.mgrid[0:m.height, 0:m.width].astype(np.float64)
+        r = np.hypot(uu - m.u0, vv - m.v0)
+        b = np.arctan2(m.v0 - vv, uu - m.u0)
+        col = (r - m.rho_min) / self._dr + 0.5
+        col = np.where(r < m.rho_min, 0.0, np.where(r > m.rho_max, self._nr + 1.0, col))
+        row = (b + math.pi) / self._db
+        nearest = interpolation == "nearest"
+        self._map1, self._map2 = cv2.convertMaps(col.astype(np.float32), row.astype(np.float32),
+                                                 cv2.CV_16SC2, nninterpolation=nearest)
+        self._interp = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
+
+        self._build_static(field, pal)
+        self._team = {"cyan": _rgb(pal.cyan), "magenta": _rgb(pal.magenta)}
+        self._robot_rgb = _rgb(pal.robot)
+        self._ball_tab = np.broadcast_to(_rgb(pal.ball), (1, 4, 3))
+        self._background = _rgb(pal.background)
+        self._wx = np.empty(self._nb)
+        self._wy = np.empty(self._nb)
+
+        self._npix = m.height * m.width * 3
+        self._noise: np.ndarray | None = None
+        if self.noise_std > 0.0:
+            pool = self._rng.standard_normal(2 * self._npix, dtype=np.float32)
+            self._noise = np.rint(pool * self.noise_std).astype(np.int16)
+
+    # ---- set-up --------------------------------------------------------------------------
+    @staticmethod
+    def _rasterise(f: FieldGeometry, pal: Palette,
+                   res: float) -> tuple[np.ndarray, float, float]:
+        """Top-down texture of the carpet (field plus margin) with its lines; row = y."""
+        ex, ey = f.half_length + f.margin, f.half_width + f.margin
+        nx, ny = math.ceil(2.0 * ex / res), math.ceil(2.0 * ey / res)
+        x0, y0 = -nx * res / 2.0, -ny * res / 2.0
+        X = x0 + (np.arange(nx) + 0.5) * res
+        Y = y0 + (np.arange(ny) + 0.5) * res
+        ax, ay = np.abs(X)[None, :], np.abs(Y)[:, None]
+        hl, hw, w = f.half_length, f.half_width, f.line_width / 2.0
+        px, pw = f.half_length - f.penalty_area_depth, f.penalty_area_width / 2.0
+
+        def near(a: np.ndarray, at: float) -> np.ndarray:
+            return np.abs(a - at) <= w
+
+        # lines are centred on their nominal positions
+        line = (near(ay, hw) & (ax <= hl + w)) | (near(ax, hl) & (ay <= hw + w))
+        line |= (ax <= w) & (ay <= hw)
+        line |= near(np.hypot(X[None, :], Y[:, None]), f.centre_circle_radius)
+        line |= near(ax, px) & (ay <= pw + w)
+        line |= near(ay, pw) & (ax >= px - w) & (ax <= hl)
+        tex = np.empty((ny, nx, 3), np.uint8)
+        tex[:] = pal.carpet
+        tex[line] = pal.line
+        return tex, x0, y0
+
+    def _build_static(self, f: FieldGeometry, pal: Palette) -> None:
+        """Flags and goal posts as cylinders, goal walls and crossbars as vertical rectangles."""
+        inf = math.inf
+        cyl: list[tuple[float, float, float, float]] = []
+        edges: list[tuple[float, float, float]] = []
+        tabs: list[list[RGB]] = []
+        for flag in f.flags():
+            band = f.flag_height / 3.0
+            cyl.append((flag.x, flag.y, f.flag_radius, f.flag_height))
+            edges.append((band, 2.0 * band, inf))
+            bands = [getattr(pal, c) for c in flag.bands]
+            tabs.append([*bands, bands[-1]])
+        walls: list[tuple[float, ...]] = []
+        colour_in: list[RGB] = []
+        for goal in ("yellow", "blue"):
+            colour: RGB = getattr(pal, goal)
+            gx, _ = f.goal_centre(goal)
+            back = gx + math.copysign(f.goal_depth, gx)
+            hw, h = f.goal_width / 2.0, f.goal_height
+            ix = (gx + back) / 2.0
+            for ax, ay, bx, by, z0 in ((back, -hw, back, hw, 0.0), (gx, hw, back, hw, 0.0),
+                                       (gx, -hw, back, -hw, 0.0)):
+                walls.append((ax, ay, bx, by, z0, h, ix, 0.0))
+                colour_in.append(colour)
+            (p1x, p1y), (p2x, p2y) = f.goal_posts(goal)
+            walls.append((p1x, p1y, p2x, p2y, h - 2.0 * f.post_radius, h, ix, 0.0))  # crossbar
+            colour_in.append(colour)
+            for x, y in ((p1x, p1y), (p2x, p2y)):
+                cyl.append((x, y, f.post_radius, h))
+                edges.append((inf, inf, inf))
+                tabs.append([colour] * 4)
+        self._cyl = np.array(cyl)
+        self._cyl_edges = np.array(edges)
+        self._cyl_tab = np.array(tabs, np.uint8)
+        wa = np.array(walls)
+        self._wall_a = wa[:, 0:2]
+        self._wall_e = wa[:, 2:4] - wa[:, 0:2]
+        self._wall_z = wa[:, 4:6]
+        self._wall_inner = wa[:, 6:8]
+        self._wall_in = np.array(colour_in, np.uint8)
+        crossbar = wa[:, 4] > 0.0  # painted in the goal colour from both sides
+        self._wall_out = np.where(crossbar[:, None], self._wall_in,
+                                  _rgb(pal.goal_outside)[None, :])
+        self._wall_edges = np.full((len(walls), 3), inf)
+
+    # ---- rendering -----------------------------------------------------------------------
+    def render(self, pose: Sequence[float], robots: Sequence[RobotDisc] = (),
+               ball: Sequence[float] | None = None) -> np.ndarray:
+        """Omni image of the camera of a robot at ``pose`` = (x, y, theta) (field frame, m and
+        rad), with the other ``robots`` and the ``ball`` = (x, y, z of its centre, m) or None.
+        A robot disc that contains the camera (the rendering robot itself) is skipped."""
+        px, py, th = _finite_tuple("pose", pose, 3)
+        bxyz = None if ball is None else _finite_tuple("ball", ball, 3)
+        for rb in robots:
+            if not isinstance(rb, RobotDisc):
+                raise ValueError(f"render: robots must be RobotDisc, got {rb!r}")
+        c, s = math.cos(th), math.sin(th)
+        res = self._res
+        affine = np.array([[c / res, -s / res, (px - self._x0) / res - 0.5],
+                           [s / res, c / res, (py - self._y0) / res - 0.5]])
+        maps = cv2.transform(self._ground, affine)
+        carpet = cv2.remap(self._texture, maps, None, cv2.INTER_NEAREST,
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=self._outside)
+        scene = self._scene
+        scene[:, :self._nground] = carpet
+        scene[:, self._nground:] = self._background
+        # world directions of the bearing rows
+        np.subtract(c * self._cb, s * self._sb, out=self._wx)
+        np.add(s * self._cb, c * self._sb, out=self._wy)
+        self._paint(*self._hits(px, py, robots, bxyz))
+        self._polar[self._nb] = self._polar[0]
+        img = cv2.remap(self._polar, self._map1, self._map2, self._interp)
+        if self._noise is not None:
+            off = int(self._rng.integers(0, self._noise.size - self._npix + 1))
+            noise = self._noise[off:off + self._npix].reshape(img.shape)
+            img = cv2.add(img, noise, dtype=cv2.CV_8U)
+        return img
+
+    def _hits(self, px: float, py: float, robots: Sequence[RobotDisc],
+              ball: tuple[float, ...] | None) -> tuple[np.ndarray, ...]:
+        """Per object and bearing row: the horizontal distance t at which the row's ray meets the
+        object, the depth for the painter's order (inf: missed), the height range [z0, z1] the
+        object covers at t, its band edges (3, increasing) and band colours (4, bottom to top)."""
+        h_f = self.mirror.focus_height
+        wx, wy = self._wx[None, :], self._wy[None, :]
+        inf = math.inf
+        # cylinders: flags, posts, robots
+        cyl, edges, tabs = self._cyl, self._cyl_edges, self._cyl_tab
+        if robots:
+            cyl = np.vstack([cyl, [(r.x, r.y, r.radius, r.height) for r in robots]])
+            rb_edges = [(r.height - MARKER_GAP - MARKER_HEIGHT, r.height - MARKER_GAP, r.height)
+                        for r in robots]
+            edges = np.vstack([edges, rb_edges])
+            dark = self._robot_rgb
+            tabs = np.concatenate([tabs, np.stack([np.stack([dark, self._team[r.team], dark,
+                                                             dark]) for r in robots])])
+        ox, oy = cyl[:, 0:1] - px, cyl[:, 1:2] - py
+        radius, height = cyl[:, 2:3], cyl[:, 3:4]
+        proj = ox * wx + oy * wy
+        perp = ox * wy - oy * wx
+        disc = radius * radius - perp * perp
+        chord = np.sqrt(np.maximum(disc, 0.0))
+        t_cyl = proj - chord
+        hit = (disc >= 0.0) & (t_cyl > 0.0) & (np.hypot(ox, oy) > radius)
+        with np.errstate(all="ignore"):
+            # a top below the viewpoint is seen as a cap up to where the ray leaves it
+            cap = h_f - t_cyl * (h_f - height) / (proj + chord)
+        z1_cyl = np.where(height < h_f, cap, height)
+        # vertical rectangles: goal walls and crossbars
+        ax, ay = self._wall_a[:, 0:1] - px, self._wall_a[:, 1:2] - py
+        ex, ey = self._wall_e[:, 0:1], self._wall_e[:, 1:2]
+        den = wx * ey - wy * ex
+        cam_side = ax * ey - ay * ex
+        with np.errstate(all="ignore"):
+            t_wall = cam_side / den
+            along = (ax * wy - ay * wx) / den
+        hit_wall = (t_wall > 0.0) & (along >= 0.0) & (along <= 1.0)
+        ix, iy = self._wall_inner[:, 0:1] - px, self._wall_inner[:, 1:2] - py
+        inside = (ex * (iy - ay) - ey * (ix - ax)) * cam_side > 0.0
+        wall_rgb = np.where(inside, self._wall_in, self._wall_out)
+        wall_tab = np.broadcast_to(wall_rgb[:, None, :], (len(wall_rgb), 4, 3))
+        T = [t_cyl, t_wall]
+        D = [np.where(hit, t_cyl, inf), np.where(hit_wall, t_wall, inf)]
+        Z0 = [np.zeros_like(t_cyl), np.broadcast_to(self._wall_z[:, 0:1], t_wall.shape)]
+        Z1 = [z1_cyl, np.broadcast_to(self._wall_z[:, 1:2], t_wall.shape)]
+        E = [edges, self._wall_edges]
+        TAB = [tabs, wall_tab]
+        if ball is not None:
+            R = self.field.ball_radius
+            bx, by, dz = ball[0] - px, ball[1] - py, ball[2] - h_f
+            t0 = bx * self._wx + by * self._wy
+            perp_b = bx * self._wy - by * self._wx
+            rho = np.sqrt(np.maximum(R * R - perp_b * perp_b, 0.0))
+            hit_b = (rho > 0.0) & (t0 > 0.0) & (math.hypot(bx, by) > R)
+            # the section of the sphere in a row's vertical plane is a circle of radius rho
+            # at (t0, dz): the elevations within asin(rho / |centre|) of its centre's
+            centre = np.arctan2(dz, t0)
+            half = np.arcsin(np.minimum(rho / np.hypot(t0, dz), 1.0))
+            lim = math.pi / 2.0 - 1e-6
+            T.append(t0[None, :])
+            D.append(np.where(hit_b, t0 - rho, inf)[None, :])
+            Z0.append((h_f + t0 * np.tan(np.clip(centre - half, -lim, lim)))[None, :])
+            Z1.append((h_f + t0 * np.tan(np.clip(centre + half, -lim, lim)))[None, :])
+            E.append(np.full((1, 3), inf))
+            TAB.append(self._ball_tab)
+        return (np.concatenate(T), np.concatenate(D), np.concatenate(Z0), np.concatenate(Z1),
+                np.concatenate(E), np.concatenate(TAB))
+
+    def _paint(self, T: np.ndarray, D: np.ndarray, Z0: np.ndarray, Z1: np.ndarray,
+               E: np.ndarray, TAB: np.ndarray) -> None:
+        """Painter's order per bearing row: the farthest object first, the nearest last. Exact,
+        since in one row every object is a single surface at one distance."""
+        count = np.count_nonzero(np.isfinite(D), axis=0)
+        layers = int(count.max()) if count.size else 0
+        if layers == 0:
+            return
+        order = np.argsort(D, axis=0)
+        h_f = self.mirror.focus_height
+        scene = self._scene
+        for layer in range(layers - 1, -1, -1):
+            cols = np.flatnonzero(count > layer)
+            p = order[layer, cols]
+            t, z0, z1 = T[p, cols], Z0[p, cols], Z1[p, cols]
+            k0, k1 = self._rows(float(np.arctan2(z0 - h_f, t).min()),
+                                float(np.arctan2(z1 - h_f, t).max()))
+            if k1 <= k0:
+                continue
+            z = h_f + t[:, None] * self._tan[None, k0:k1]
+            cover = (z >= z0[:, None]) & (z <= z1[:, None])
+            if not cover.any():
+                continue
+            e = E[p]
+            band = (z > e[:, 0:1]).astype(np.intp)
+            band += z > e[:, 1:2]
+            band += z > e[:, 2:3]
+            colour = TAB[p[:, None], band]
+            block = scene[cols, k0:k1]
+            np.copyto(block, colour, where=cover[..., None])
+            scene[cols, k0:k1] = block
+
+    def _rows(self, lo: float, hi: float) -> tuple[int, int]:
+        """Radius-column range [k0, k1) of the polar samples with elevations in [lo, hi]."""
+        return (int(np.searchsorted(self._elev, lo, "left")),
+                int(np.searchsorted(self._elev, hi, "right")))
