@@ -1,4 +1,4 @@
-"""Speed of the pybullet world (sim_bridge.world): physics only, no ROS, no camera.
+"""Speed of the simulator's own work (sim_bridge.world + camera): no ROS.
 
 Run from the repository root: ``python bench/bench_sim.py [--json] [--seconds S] [--rate HZ]``.
 
@@ -8,9 +8,11 @@ rolls between them and every head's ball handler is on, so capture, dribbling an
 bookkeeping run as in a match. ``World.step(0.01)`` is called once per control tick, as the
 lockstep bridge does.
 
-Printed: simulated seconds per wall second (real-time factor), wall time per physics step, and
-for comparison pybullet's bare ``stepSimulation`` cost in the same scene (so the share of the
-Python work per step shows). No assertion on any figure.
+Printed, for physics only and again with all eight omni-cameras rendering at 30 Hz (on the
+ticks :func:`sim_bridge.lockstep.frame_due` gives, as the bridge does): simulated seconds per wall
+second (real-time factor), wall time per physics step, the time per rendered image, and for
+comparison pybullet's bare ``stepSimulation`` cost in the same scene (so the share of the Python
+work per step shows). No assertion on any figure.
 """
 
 from __future__ import annotations
@@ -28,13 +30,19 @@ import pybullet as pb
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from omni_runtime.field import FieldGeometry
+from omni_vision.mirror import MirrorModel
+from sim_bridge.camera import OmniCameraRenderer, RobotDisc
+from sim_bridge.lockstep import frame_due
 from sim_bridge.world import SimParams, World, default_robots
 
 CONTROL_DT = 0.01  # s
 
 
-def run(seconds: float, rate: float, seed: int) -> dict[str, float]:
+def run(seconds: float, rate: float, seed: int, cameras: bool = False) -> dict[str, float]:
     field = FieldGeometry()
+    camera = OmniCameraRenderer(field, MirrorModel(), noise_std=2.0, seed=seed) if cameras \
+        else None
+    render_s, images = 0.0, 0
     rng = np.random.default_rng(seed)
     with World(field, default_robots(field), params=SimParams(physics_rate=rate),
                seed=seed) as w:
@@ -59,6 +67,16 @@ def run(seconds: float, rate: float, seed: int) -> dict[str, float]:
                     if st.ball_head != 255:
                         kicks += int(w.kick(n, st.ball_head, 0.6))
             w.step(CONTROL_DT)
+            if camera is not None and frame_due(tick, 1.0 / CONTROL_DT, 30.0):
+                r0 = time.perf_counter()
+                states = {n: w.robot_state(n) for n in names}
+                ball = w.ball_state()
+                for n in names:
+                    others = [RobotDisc(s[0], s[1], team="cyan" if o.startswith("cyan")
+                                        else "magenta") for o, s in states.items() if o != n]
+                    camera.render(states[n][:3], others, ball[:3])
+                render_s += time.perf_counter() - r0
+                images += len(names)
         wall = time.perf_counter() - t0
         physics_steps = ticks * steps_per_tick
         # Bare pybullet stepping of the same scene (robots keep their last joint forces only for
@@ -80,6 +98,9 @@ def run(seconds: float, rate: float, seed: int) -> dict[str, float]:
         "bare_step_us": bare * 1e6,
         "control_tick_us": wall / ticks * 1e6,
         "kicks": float(kicks),
+        "images": float(images),
+        "image_ms": render_s / images * 1e3 if images else 0.0,
+        "camera_core_share": render_s / (ticks * CONTROL_DT),
         "ball_touched": float(touch is not None),
     }
 
@@ -96,18 +117,24 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--seconds must be a finite number > 0")
     if a.rate < 500 or abs(a.rate * CONTROL_DT - round(a.rate * CONTROL_DT)) > 1e-9:
         ap.error("--rate must be >= 500 Hz and a multiple of the 100 Hz control rate")
-    figs = run(a.seconds, a.rate, a.seed)
+    physics = run(a.seconds, a.rate, a.seed)
+    cams = run(a.seconds, a.rate, a.seed, cameras=True)
     if a.json:
-        print(json.dumps(figs, indent=2))
+        print(json.dumps({"physics_only": physics, "with_cameras": cams}, indent=2))
         return 0
-    print(f"8 robots + ball, physics {figs['physics_rate_hz']:.0f} Hz, control "
-          f"{1 / CONTROL_DT:.0f} Hz, {figs['sim_seconds']:.1f} sim s in "
-          f"{figs['wall_seconds']:.2f} wall s")
-    print(f"real-time factor      {figs['real_time_factor']:.1f} x  (target >= 10 x, aim 20 x)")
-    print(f"per physics step      {figs['step_us']:.1f} us")
-    print(f"  of which pybullet   {figs['bare_step_us']:.1f} us  (bare stepSimulation)")
-    print(f"per control tick      {figs['control_tick_us']:.1f} us")
-    print(f"kicks fired           {figs['kicks']:.0f}")
+    print(f"8 robots + ball, physics {physics['physics_rate_hz']:.0f} Hz, control "
+          f"{1 / CONTROL_DT:.0f} Hz, {physics['sim_seconds']:.1f} sim s per run")
+    print(f"physics only:        {physics['real_time_factor']:5.1f} x real time  "
+          "(target >= 10 x, aim 20 x)")
+    print(f"  per physics step    {physics['step_us']:.1f} us "
+          f"(bare stepSimulation {physics['bare_step_us']:.1f} us)")
+    print(f"  per control tick    {physics['control_tick_us']:.1f} us; "
+          f"kicks fired {physics['kicks']:.0f}")
+    print(f"with 8 cameras 30 Hz: {cams['real_time_factor']:5.1f} x real time")
+    print(f"  per image           {cams['image_ms']:.2f} ms ({cams['images']:.0f} images; "
+          "target < 2 ms)")
+    print(f"  camera cost         {cams['camera_core_share']:.2f} core-s per sim s "
+          "(target < 0.5)")
     return 0
 
 

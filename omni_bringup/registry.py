@@ -9,6 +9,7 @@ NODES: dict[str, str] = {
     "control": "omni_control.node:ControlNode",
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
     "odometry": "omni_kinematics.node:OdometryNode",
+    "sim": "sim_bridge.node:SimBridgeNode",
 }
 
 

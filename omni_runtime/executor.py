@@ -59,6 +59,14 @@ class LeanExecutor(Executor):
         self._own_guards: set[int] = set()
         self._own: list[GuardCondition] = []
 
+    def add_node(self, node: Any) -> bool:
+        self._dirty = True
+        return super().add_node(node)
+
+    def remove_node(self, node: Any) -> None:
+        self._dirty = True
+        super().remove_node(node)
+
     # -- building -------------------------------------------------------------------------
     def _rebuild(self) -> None:
         nodes = self.get_nodes()

@@ -13,7 +13,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-__all__ = ["COMMAND", "LATCHED", "SENSOR", "STATE"]
+__all__ = ["COMMAND", "LATCHED", "SENSOR", "STATE", "STREAM"]
 
 #: Sensor streams (encoders, images, observations, odometry, poses): the newest few samples.
 SENSOR = QoSProfile(
@@ -46,4 +46,13 @@ LATCHED = QoSProfile(
     depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: Streams a consumer wants whole (ground truth, referee commands): a deep history, so a reader
+#: that falls behind a fast lockstep simulator by a few hundred ticks loses nothing.
+STREAM = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=500,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
 )

@@ -125,6 +125,12 @@ class RosHarness:
         self.executor.add_node(node)
         return node
 
+    def remove_node(self, node: Node) -> None:
+        """Stop spinning ``node`` and destroy it (e.g. to run a second instance)."""
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        node.destroy_node()
+
     def publisher(self, msg_type: type, topic: str, profile: QoSProfile = qos.COMMAND) -> Any:
         return self.io.create_publisher(msg_type, topic, profile)
 

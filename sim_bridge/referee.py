@@ -114,6 +114,7 @@ from dataclasses import dataclass, field, fields
 from enum import IntEnum
 from typing import Any
 
+from omni_runtime.config import check_fields, from_mapping
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import TEAMS
 
@@ -275,14 +276,7 @@ class RefereeConfig:
     """Kick-off taker placed this far from the ball, m."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.type in ("float", float):
-                if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                        or not math.isfinite(value) or value < 0:
-                    raise ValueError(f"RefereeConfig.{f.name} = {value!r}: a finite number >= 0 "
-                                     "is needed")
-                object.__setattr__(self, f.name, float(value))
+        check_fields(self, [f.name for f in fields(self) if f.type in ("float", float)])
         for name in ("half_length", "set_piece_distance", "dropped_ball_distance",
                      "take_timeout", "ball_moved_distance", "stuck_time", "stuck_radius"):
             if getattr(self, name) <= 0:
@@ -308,12 +302,7 @@ class RefereeConfig:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> RefereeConfig:
         """From a YAML mapping; unknown keys are refused with the list of known ones."""
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"RefereeConfig: unknown keys {sorted(unknown)}; known keys: "
-                             f"{', '.join(sorted(known))}")
-        return cls(**dict(data))
+        return from_mapping(cls, data)
 
 
 class _Phase:
@@ -366,6 +355,7 @@ class Referee:
         self._stage = Stage.PRE_GAME
         self._phase = _Phase.IDLE
         self._armed = False
+        self._open_with_kickoff = True
         self._counter = 0
         self._current = Command(CommandType.STOP, Team.NONE, 0, None, 0.0)
         self._score = {Team.CYAN: 0, Team.MAGENTA: 0}
@@ -382,11 +372,16 @@ class Referee:
 
     # ------------------------------------------------------------------ public
 
-    def start(self) -> None:
-        """Arm the match; the next ``update`` opens the first half with its kick-off."""
+    def start(self, kickoff: bool = True) -> None:
+        """Arm the match; the next ``update`` opens the first half with its kick-off.
+
+        ``kickoff=False`` opens it straight in free play (START, no placements), for scenario
+        tests that place robots and ball themselves.
+        """
         if self._armed or self._stage is not Stage.PRE_GAME:
             raise RuntimeError("Referee.start(): the match has already been started")
         self._armed = True
+        self._open_with_kickoff = kickoff
 
     @property
     def state(self) -> RefereeState:
@@ -433,7 +428,12 @@ class Referee:
 
         if self._armed:
             self._armed = False
-            self._begin_half(t, Stage.FIRST_HALF, out)
+            if self._open_with_kickoff:
+                self._begin_half(t, Stage.FIRST_HALF, out)
+            else:
+                self._stage = Stage.FIRST_HALF
+                self._emit(CommandType.START, Team.NONE, None, t, out)
+                self._phase = _Phase.PLAY
         elif phase == _Phase.HALF_TIME and t >= self._half_end + self.config.half_time_break:
             self._begin_half(t, Stage.SECOND_HALF, out)
         elif phase == _Phase.STOPPED:

@@ -1,0 +1,213 @@
+"""The ROS side shared by every hardware stand-in: robots, lockstep or realtime ticks, clock.
+
+A bridge serves, for each robot ``/<team>/<robot>``, the hardware flows of DESIGN.md ("Sim and
+real"): ``motor_voltages`` in, sensors out. :class:`BridgeNode` owns the tick loop:
+
+* **lockstep** (default): publish the sensors of tick k (all stamped ``t_k``), wait until every
+  robot's voltages stamped ``t_k`` have arrived, then step by one control period. If a robot is
+  silent for ``lockstep_timeout`` wall seconds the tick closes anyway and the watchdog of
+  :class:`~sim_bridge.lockstep.Lockstep` holds its last voltages, or zeroes them once none came
+  for ``watchdog`` seconds of sim time (reported).
+* **realtime**: step on a wall-clock timer with the newest commands.
+
+Subclasses implement :meth:`advance` (physics for one period) and :meth:`publish_sensors`, and
+:meth:`robot_truth` for ``/sim/ground_truth``; ``/clock`` is published here.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from abc import abstractmethod
+from typing import Any
+
+from builtin_interfaces.msg import Time as TimeMsg
+from omni_msgs.msg import GroundTruth, GroundTruthRobot, MotorVoltages
+from rclpy.clock import Clock, ClockType
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from omni_runtime import qos
+from omni_runtime.names import FIELD_FRAME, parse_robot_namespace
+from omni_runtime.node import OmniNode, all_finite, sec_to_stamp, stamp_to_sec
+from omni_runtime.params import Param, ParameterError
+from sim_bridge.lockstep import Lockstep, Voltages
+
+__all__ = ["BRIDGE_PARAMS", "BridgeNode"]
+
+BRIDGE_PARAMS = (
+    Param("robots", ["/cyan/r1"], "robot namespaces /<team>/<robot>"),
+    Param("poses", [0.0, 0.0, 0.0], "start poses x, y, theta per robot, field frame (m, rad)"),
+    Param("rate", 100.0, "control rate: ticks per sim second, Hz", min=10.0, max=2000.0),
+    Param("mode", "lockstep", "lockstep or realtime (DESIGN.md Time)",
+          choices=("lockstep", "realtime")),
+    Param("lockstep_timeout", 1.0, "wall seconds to wait for a tick's commands",
+          min=0.001, max=60.0),
+    Param("watchdog", 0.15, "sim seconds without commands before a robot is zeroed, s",
+          min=0.01, max=10.0),
+    Param("seed", 1, "noise seed", min=0, max=2**31 - 1),
+    Param("duration", 0.0, "stop stepping after this sim time, s (0: run forever)",
+          min=0.0, max=1e6),
+    Param("start_settle", 1.0, "wall seconds to wait, once every robot's command publisher and "
+          "encoder subscriber are matched, before tick 0 (lets the rest of each robot's node "
+          "chain finish discovery, so the first ticks are answered and runs repeat)",
+          min=0.0, max=60.0),
+    Param("start_timeout", 30.0, "wall seconds to wait for the robots before starting anyway",
+          min=0.0, max=600.0),
+)
+
+
+class BridgeNode(OmniNode):
+    """Tick loop, commands and clock of a hardware stand-in (see module docstring)."""
+
+    def __init__(self, name: str, **kw: Any) -> None:
+        super().__init__(name, **kw)
+        p = self.params
+        self.namespaces: list[str] = list(p["robots"])
+        try:
+            self.robot_ids = [parse_robot_namespace(ns) for ns in self.namespaces]
+        except ValueError as err:
+            raise ParameterError(f"{self.get_fully_qualified_name()}: parameter 'robots': "
+                                 f"{err}") from None
+        poses = list(p["poses"])
+        if len(poses) == 3:
+            poses = poses * len(self.namespaces)
+        if len(poses) != 3 * len(self.namespaces):
+            raise ParameterError(
+                f"{self.get_fully_qualified_name()}: parameter 'poses' has {len(p['poses'])} "
+                f"values; allowed: 3 or 3 per robot ({3 * len(self.namespaces)})")
+        self.start_poses = [(poses[3 * i], poses[3 * i + 1], poses[3 * i + 2])
+                            for i in range(len(self.namespaces))]
+        self.lockstep = Lockstep(self.namespaces, 1.0 / p["rate"], self.u_max(), p["watchdog"])
+        self._realtime = p["mode"] == "realtime"
+        self._tick_wall = time.monotonic()
+        self._finished = False
+        self._started = False
+        self._created = time.monotonic()
+        self._connected_since: float | None = None
+        #: publishers whose subscribers mark a robot as connected (its encoder topic)
+        self.sensor_publishers: list[Any] = []
+        self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos.SENSOR)
+        self._truth_pub = self.create_publisher(GroundTruth, "/sim/ground_truth", qos.STREAM)
+        self._command_subs = [
+            self.create_subscription(MotorVoltages, f"{ns}/motor_voltages",
+                                     functools.partial(self._on_voltages, ns), qos.COMMAND)
+            for ns in self.namespaces]
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        period = 1.0 / p["rate"] if self._realtime else 0.02
+        self._timer = self.create_timer(period, self._on_timer, clock=steady)
+
+    # -- for subclasses ---------------------------------------------------------------------
+    @abstractmethod
+    def u_max(self) -> float:
+        """Voltage limit of the motors, V."""
+
+    @abstractmethod
+    def advance(self, voltages: dict[str, Voltages], dt: float) -> None:
+        """Step the physics by ``dt`` with these voltages per robot namespace."""
+
+    @abstractmethod
+    def publish_sensors(self, stamp: TimeMsg) -> None:
+        """Publish every robot's sensor data of the current tick."""
+
+    @abstractmethod
+    def robot_truth(self, ns: str) -> tuple[float, float, float, float, float, float]:
+        """True ``(x, y, theta, vx, vy, omega)`` of a robot, field frame."""
+
+    def ball_truth(self) -> tuple[float, float, float, float, float, float] | None:
+        """True ball ``(x, y, z, vx, vy, vz)``, or None when there is no ball."""
+        return None
+
+    def start(self) -> None:
+        """Arm the loop; call at the end of the subclass's ``__init__``.
+
+        Tick 0 goes out once every robot is connected (a publisher on each ``motor_voltages``
+        and a subscriber on each sensor publisher) and ``start_settle`` wall seconds have
+        passed, or after ``start_timeout``.
+        """
+        self._created = time.monotonic()
+        self._check_start()
+
+    def _check_start(self) -> None:
+        now = time.monotonic()
+        connected = all(s.get_publisher_count() > 0 for s in self._command_subs) and all(
+            p.get_subscription_count() > 0 for p in self.sensor_publishers)
+        if not connected:
+            self._connected_since = None
+            if now - self._created < self.params["start_timeout"]:
+                return
+            self.get_logger().warning("not every robot is connected; starting anyway")
+        elif self._connected_since is None:
+            self._connected_since = now
+        since = self._connected_since
+        if since is not None and now - since < self.params["start_settle"]:
+            return
+        self._started = True
+        self._publish_tick()
+
+    # -- the loop ---------------------------------------------------------------------------
+    def _on_voltages(self, ns: str, msg: MotorVoltages) -> None:
+        if not self._started:  # nothing to answer yet; still count garbage
+            if not all_finite(list(msg.voltages)):
+                self.reject(f"{ns}: non-finite voltages")
+            return
+        ok = self.lockstep.command(ns, stamp_to_sec(msg.header.stamp), list(msg.voltages),
+                                   any_tick=self._realtime)
+        if not ok:
+            self.reject(f"{ns}: voltages refused (another tick's stamp, or non-finite)")
+            return
+        if not self._realtime and self.lockstep.ready():
+            self._step()
+
+    def _on_timer(self) -> None:
+        if not self._started:
+            self._check_start()
+        elif self._realtime:
+            self._step()
+        elif time.monotonic() - self._tick_wall > self.params["lockstep_timeout"]:
+            missing = ", ".join(self.lockstep.missing())
+            self.get_logger().warning(f"tick {self.lockstep.tick}: no command from {missing}; "
+                                      "going on", throttle_duration_sec=5.0)
+            self._step()
+
+    def _step(self) -> None:
+        if self._finished:
+            return
+        before = set(self.lockstep.zeroed())
+        voltages = self.lockstep.advance()
+        for ns in set(self.lockstep.zeroed()) - before:
+            self.get_logger().warning(f"watchdog: no voltages from {ns} for "
+                                      f"{self.params['watchdog']:.2f} s of sim time; motors "
+                                      "zeroed")
+        self.advance(voltages, self.lockstep.dt)
+        duration = self.params["duration"]
+        if duration > 0.0 and self.lockstep.time >= duration - 1e-9:
+            self._finished = True
+        self._publish_tick()
+
+    @property
+    def finished(self) -> bool:
+        """True once ``duration`` of sim time has been simulated."""
+        return self._finished
+
+    def _publish_tick(self) -> None:
+        self._tick_wall = time.monotonic()
+        stamp = sec_to_stamp(self.lockstep.time)
+        self._clock_pub.publish(ClockMsg(clock=stamp))
+        truth = GroundTruth(tick=self.lockstep.tick)
+        truth.header.stamp = stamp
+        truth.header.frame_id = FIELD_FRAME
+        for ns, (team, robot) in zip(self.namespaces, self.robot_ids, strict=True):
+            x, y, th, vx, vy, w = self.robot_truth(ns)
+            truth.robots.append(GroundTruthRobot(team=team, robot=robot, x=x, y=y, theta=th,
+                                                 vx=vx, vy=vy, omega=w))
+        ball = self.ball_truth()
+        if ball is not None:
+            p, v = truth.ball_position, truth.ball_velocity
+            p.x, p.y, p.z, v.x, v.y, v.z = ball
+        self.publish_sensors(stamp)
+        self._truth_pub.publish(truth)
+
+    def diagnostic_values(self) -> dict[str, str]:
+        return {"tick": str(self.lockstep.tick), "sim_time": f"{self.lockstep.time:.3f}",
+                "zeroed": ",".join(self.lockstep.zeroed()),
+                **{f"lockstep: {k}": str(v) for k, v in self.lockstep.rejected.items()}}
