@@ -603,3 +603,17 @@ def test_properties_counters_score_placements(ticks: list[tuple[Any, ...]]) -> N
         if cur.command is C.START:
             assert prev.command in (C.KICKOFF, C.THROWIN, C.GOALKICK, C.CORNER,
                                     C.DROPPED_BALL)
+
+
+def test_start_in_play_opens_the_half_without_kickoff_placements() -> None:
+    ref = Referee(FIELD, config())
+    ref.start(kickoff=False)
+    out = ref.update(0.0, (1.0, 1.0, R), {k: (0.0, 3.0) for k in KEYS[:1]}, None)
+    assert [c.command for c in out.commands] == [C.START]
+    assert out.robot_placements == {} and out.ball_placement is None
+    assert ref.state.stage is Stage.FIRST_HALF
+    # in play: the clock runs, and a goal counts as in a match
+    ref.update(0.5, (HL - 0.2, 0.0, R), {}, ("cyan", "r1"))
+    out = ref.update(0.6, (HL + 2 * R, 0.0, R), {}, ("cyan", "r1"))
+    assert C.GOAL in [c.command for c in out.commands]
+    assert ref.state.score_cyan == 1 and ref.state.half_time_elapsed > 0.4
