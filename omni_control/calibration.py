@@ -42,9 +42,10 @@ import yaml
 from scipy import optimize, signal
 
 from omni_control.controller import ControlGains
-from omni_control.pid import PID, HeadingPD, check_range
+from omni_control.pid import PID, HeadingPD
 from omni_kinematics.dynamics import OmniDynamics
 from omni_kinematics.geometry import RobotParams
+from omni_runtime.config import check_range
 
 Kind = Literal["line", "rotation"]
 Loop = Literal["position", "heading"]
@@ -64,7 +65,7 @@ _DEFAULT_U_MAX = RobotParams().u_max
 
 
 def _in_range(owner: str, name: str, value: float, unit: str, lo_open: bool = True) -> float:
-    """:func:`~omni_control.pid.check_range` (> 0, or >= 0 if not ``lo_open``), with the unit."""
+    """:func:`~omni_runtime.config.check_range` (> 0, or >= 0 if not ``lo_open``), with the unit."""
     try:
         return check_range(owner, name, value, lo_open=lo_open)
     except ValueError as e:

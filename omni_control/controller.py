@@ -39,12 +39,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from enum import Enum
 
 from omni_control.goals import Goal, Pose, Reference
-from omni_control.pid import PID, HeadingPD, check_range
+from omni_control.pid import PID, HeadingPD
 from omni_kinematics.geometry import RobotParams, drive_directions, wrap_angle
+from omni_runtime.config import check_fields, check_range
 
 
 class Status(Enum):
@@ -96,9 +97,7 @@ class ControlGains:
     feedforward: float = 1.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name, check_range("ControlGains", f.name,
-                                                         getattr(self, f.name)))
+        check_fields(self)
 
     @classmethod
     def chapter(cls) -> ControlGains:

@@ -30,8 +30,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
-from omni_control.pid import check_range
 from omni_kinematics.geometry import wrap_angle
+from omni_runtime.config import check_range
 
 Pose = tuple[float, float, float]
 """Field-frame pose ``(x, y, theta)``, m and rad."""

@@ -23,21 +23,7 @@ from __future__ import annotations
 import math
 
 from omni_kinematics.geometry import wrap_angle
-
-
-def check_range(owner: str, name: str, value: float, lo: float = 0.0, *, lo_open: bool = False,
-                allow_inf: bool = False) -> float:
-    """Return ``value`` as a float if it is a number ``>= lo`` (``> lo`` if ``lo_open``).
-
-    ``+inf`` passes only with ``allow_inf``; NaN never. Otherwise raise ValueError naming
-    ``owner.name``, the value and the accepted range, so a user can mend the parameter.
-    """
-    number = isinstance(value, (int, float)) and not isinstance(value, bool)
-    v = float(value) if number else math.nan
-    if not ((v > lo if lo_open else v >= lo) and (math.isfinite(v) or (allow_inf and v > 0))):
-        rng = f"{'(' if lo_open else '['}{lo}, {'inf]' if allow_inf else 'inf)'}"
-        raise ValueError(f"{owner}.{name} = {value!r} is invalid: allowed range {rng}")
-    return v
+from omni_runtime.config import check_range
 
 
 class PID:

@@ -21,6 +21,8 @@ from typing import TypeAlias
 
 import numpy as np
 
+from omni_runtime.config import check_fields, from_mapping
+
 Vector3: TypeAlias = Sequence[float] | np.ndarray
 """Three per-wheel values: a sequence of floats or a shape (3,) array."""
 
@@ -65,27 +67,14 @@ class RobotParams:
     """Mounting angle of passive wheel i measured from drive wheel i, rad (section 5.4); finite."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            allowed = "a finite number" if f.name == "odo_offset" else "a finite number > 0"
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"RobotParams.{f.name} = {value!r} is invalid: must be {allowed}")
-            value = float(value)
-            if not math.isfinite(value) or (f.name != "odo_offset" and value <= 0.0):
-                raise ValueError(f"RobotParams.{f.name} = {value!r} is invalid: must be {allowed}")
-            object.__setattr__(self, f.name, value)  # store ints as floats
+        # each field stored as a float; all > 0 but the mounting angle
+        check_fields(self, [f.name for f in fields(self) if f.name != "odo_offset"], lo_open=True)
+        check_fields(self, ["odo_offset"], -math.inf, lo_open=True)
 
     @classmethod
     def from_mapping(cls, d: Mapping[str, float]) -> RobotParams:
         """Build from a mapping (e.g. a YAML section); missing keys keep their defaults."""
-        names = [f.name for f in fields(cls)]
-        for key, value in d.items():
-            if key not in names:
-                allowed = ", ".join(names)
-                raise ValueError(
-                    f"RobotParams: unknown key {key!r} = {value!r}; allowed keys: {allowed}"
-                )
-        return cls(**d)
+        return from_mapping(cls, d)
 
 
 def wheel_angles(offset: float = 0.0) -> tuple[float, float, float]:

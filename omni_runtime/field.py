@@ -9,10 +9,11 @@ blue goal's end (bands bottom to top), so vision can tell the two ends apart.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
+
+from omni_runtime.config import check_fields, from_mapping
 
 __all__ = ["FieldGeometry", "Flag"]
 
@@ -65,13 +66,7 @@ class FieldGeometry:
     """Mass of the ball, kg."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"FieldGeometry.{f.name} = {value!r}: a finite number > 0 is "
-                                 "needed")
-            object.__setattr__(self, f.name, float(value))
+        check_fields(self, lo_open=True)
         if self.goal_width >= self.width:
             raise ValueError(f"FieldGeometry: goal_width {self.goal_width} m must be less than "
                              f"the width {self.width} m")
@@ -79,12 +74,7 @@ class FieldGeometry:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> FieldGeometry:
         """From a YAML mapping; unknown keys are refused with the list of known ones."""
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"FieldGeometry: unknown keys {sorted(unknown)}; known keys: "
-                             f"{', '.join(sorted(known))}")
-        return cls(**dict(data))
+        return from_mapping(cls, data)
 
     @property
     def half_length(self) -> float:

@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
+
+from omni_runtime.config import check_fields, from_mapping
 
 __all__ = [
     "HEAD_ANGLES",
@@ -76,23 +78,12 @@ class KickerParams:
     """After a kick or a loss the head cannot capture for this long, s; > 0."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value <= 0.0:
-                raise ValueError(f"KickerParams.{f.name} = {value!r} is invalid: must be a finite "
-                                 "number > 0")
-            object.__setattr__(self, f.name, float(value))
+        check_fields(self, lo_open=True)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> KickerParams:
         """From a YAML mapping; unknown keys are refused with the list of known ones."""
-        known = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ValueError(f"KickerParams: unknown keys {unknown}; known keys: "
-                             f"{', '.join(known)}")
-        return cls(**dict(data))
+        return from_mapping(cls, data)
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,9 @@
   <maintainer email="maintainers@omni-soccer.org">omni-soccer maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>omni_vision</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>omni_runtime</exec_depend>

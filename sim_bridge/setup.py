@@ -1,34 +1,11 @@
 """colcon (ament_python) build of the ROS 2 package ``sim_bridge`` from this folder alone.
 
-The repository root's pyproject.toml installs all packages together; this file lets an ordinary
-colcon workspace build the package by itself: the folder is the package (``package_dir`` maps
-``sim_bridge`` to ".").
+Everything is declared in setup.cfg beside this file; its ``package_dir`` makes this folder the
+package. The root pyproject.toml installs all packages together and also ships this file as the
+module ``sim_bridge.setup``, whose import must do nothing.
 """
 
 from setuptools import setup
 
-PACKAGE = "sim_bridge"
-DESCRIPTION = "pybullet simulation bridge: world, omni-camera, kicker, clock, referee."
-
-# Only when run as a script (by colcon, pip or setuptools); the root install also ships this
-# file as the module ``sim_bridge.setup``, whose import must do nothing.
 if __name__ == "__main__":
-    setup(
-        name=PACKAGE,
-        version="0.1.0",
-        packages=[PACKAGE],
-        package_dir={PACKAGE: "."},
-        data_files=[
-            ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
-            (f"share/{PACKAGE}", ["package.xml"]),
-        ],
-        install_requires=["setuptools"],
-        zip_safe=True,
-        maintainer="omni-soccer maintainers",
-        maintainer_email="maintainers@omni-soccer.org",
-        description=DESCRIPTION,
-        license="Apache-2.0",
-        entry_points={
-            "console_scripts": [],
-        },
-    )
+    setup()

@@ -111,6 +111,7 @@ import numpy as np
 import pybullet as pb
 
 from omni_kinematics.geometry import RobotParams, wheel_angles, wrap_angle
+from omni_runtime.config import check_fields, from_mapping
 from omni_runtime.field import FieldGeometry
 from sim_bridge.kicker import (
     HEAD_ANGLES,
@@ -187,18 +188,14 @@ class SimParams:
     the few contacts of a match converge in 20, and the step is about a third cheaper.)"""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("encoder_counts", "solver_iterations"):
-                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                    raise ValueError(f"SimParams.{f.name} = {value!r} is invalid: must be an "
-                                     "integer >= 1")
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                raise ValueError(f"SimParams.{f.name} = {value!r} is invalid: must be a finite "
-                                 "number")
-            object.__setattr__(self, f.name, float(value))
+        counts = ("encoder_counts", "solver_iterations")
+        for name in counts:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"SimParams.{name} = {value!r} is invalid: must be an "
+                                 "integer >= 1")
+        check_fields(self, [f.name for f in fields(self) if f.name not in counts], -math.inf,
+                     lo_open=True)
         checks = [
             ("physics_rate", self.physics_rate >= 500.0, ">= 500 Hz"),
             ("mu", self.mu > 0.0, "> 0"),
@@ -220,11 +217,7 @@ class SimParams:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> SimParams:
         """From a YAML mapping; unknown keys are refused with the list of known ones."""
-        known = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ValueError(f"SimParams: unknown keys {unknown}; known keys: {', '.join(known)}")
-        return cls(**dict(data))
+        return from_mapping(cls, data)
 
 
 @dataclass(frozen=True)

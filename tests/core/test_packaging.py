@@ -4,13 +4,15 @@ Checks each folder's ``package.xml`` (parses with catkin_pkg, right name, intern
 exist) and that every sibling package, ROS interface package or known Python library that the
 folder's modules import is declared as a dependency, so an import without a ``package.xml``
 entry fails here rather than in somebody's colcon workspace. Also checks the colcon build files
-beside it (``setup.py``, ``setup.cfg``, the ament resource marker) and that the repository root
-stays invisible to colcon (a package there would hide the nested ones).
+beside it (``setup.py``, the ``setup.cfg`` that declares the package, the ament resource marker)
+and that the repository root stays invisible to colcon (a package there would hide the nested
+ones).
 """
 
 from __future__ import annotations
 
 import ast
+import configparser
 import re
 import sys
 from pathlib import Path
@@ -130,6 +132,19 @@ def _project_table() -> dict[str, object] | None:
     return data
 
 
+def _setup_cfg(folder: str) -> configparser.ConfigParser:
+    """The folder's ``setup.cfg`` (read as setuptools does, without interpolation)."""
+    cfg = configparser.ConfigParser(interpolation=None)
+    path = ROOT / folder / "setup.cfg"
+    assert cfg.read(path, encoding="utf-8"), f"{folder}/setup.cfg is missing"
+    return cfg
+
+
+def _cfg_list(value: str) -> list[str]:
+    """A setup.cfg list value (one entry a line), stripped, without blank lines."""
+    return [line.strip() for line in value.splitlines() if line.strip()]
+
+
 ALL_FOLDERS = [*PYTHON_PACKAGES, *INTERFACE_PACKAGES]
 
 
@@ -189,13 +204,13 @@ def test_colcon_build_files(folder: str) -> None:
     base = ROOT / folder
     marker = base / "resource" / folder
     assert marker.is_file(), f"{folder}/resource/{folder} (ament index marker) is missing"
-    setup_py = (base / "setup.py").read_text(encoding="utf-8")
-    assert f'PACKAGE = "{folder}"' in setup_py
-    assert 'package_dir={PACKAGE: "."}' in setup_py
-    assert "packages=[PACKAGE]" in setup_py
-    cfg = (base / "setup.cfg").read_text(encoding="utf-8")
-    assert f"script_dir=$base/lib/{folder}" in cfg
-    assert f"install_scripts=$base/lib/{folder}" in cfg
+    assert (base / "setup.py").is_file(), f"{folder}/setup.py is missing"
+    cfg = _setup_cfg(folder)
+    assert cfg["metadata"]["name"] == folder
+    assert _cfg_list(cfg["options"]["package_dir"]) == [f"{folder} = ."]
+    assert _cfg_list(cfg["options"]["packages"]) == [folder]
+    assert cfg["develop"]["script_dir"] == f"$base/lib/{folder}"
+    assert cfg["install"]["install_scripts"] == f"$base/lib/{folder}"
 
 
 def test_console_scripts_live_in_their_packages() -> None:
@@ -207,8 +222,13 @@ def test_console_scripts_live_in_their_packages() -> None:
     for script, target in project.get("scripts", {}).items():
         owner = target.split(".")[0].split(":")[0]
         assert owner in PYTHON_PACKAGES, f"script {script} -> {target}: unknown package"
-        setup_py = (ROOT / owner / "setup.py").read_text(encoding="utf-8")
-        assert f'"{script} = {target}"' in setup_py, f"{owner}/setup.py lacks script {script}"
+        cfg = _setup_cfg(owner)
+        lines = _cfg_list(cfg.get("options.entry_points", "console_scripts", fallback=""))
+        scripts = {}
+        for line in lines:
+            name, _, value = line.partition("=")
+            scripts[name.strip()] = value.strip()
+        assert scripts.get(script) == target, f"{owner}/setup.cfg lacks script {script}"
 
 
 def test_root_is_not_a_colcon_package() -> None:
