@@ -131,12 +131,18 @@ def test_goal_raises_the_score_and_a_kickoff_follows(ros: RosHarness) -> None:
     place = ros.publisher(Placement, "/sim/place")
     Driver(ros, [f"/{t}/r{i}" for t in ("cyan", "magenta") for i in range(1, 5)],
            lambda ns, m: (0.0, 0.0, 0.0))
+    kicker = ros.publisher(KickerCommand, "/cyan/r2/kicker_command")
     ros.wait_for_subscribers(place)
+    ros.wait_for_subscribers(kicker)
     _wait_sim(ros, bridge, 0.05)  # placements apply at tick boundaries: let the ticks run
-    # the ball rolls from in front of the blue goal (+x) into it; cyan attacks +x
-    place.publish(Placement(object="magenta/r1", x=0.0, y=-3.0))  # the keeper steps aside
-    place.publish(Placement(object="cyan/r2", x=3.0, y=-1.0))
-    place.publish(Placement(object="ball", x=4.5, y=0.5, vx=4.0, vy=0.0))
+    # cyan (attacking +x, the blue goal) kicks from 2 m in front of it, beside the keeper
+    for name, x, y in (("cyan/r2", 3.6, 0.6), ("magenta/r1", 5.7, -0.3),
+                       ("magenta/r2", 1.0, -3.0), ("magenta/r3", 1.0, 3.0)):
+        place.publish(Placement(object=name, x=x, y=y, theta=0.0))
+    place.publish(Placement(object="ball", x=3.6 + 0.25 + 0.11 + 0.01, y=0.6))
+    _wait_sim(ros, bridge, bridge.lockstep.time + 0.2)
+    assert bridge.world.kicker_state("cyan/r2").heads[0].ball_present
+    kicker.publish(KickerCommand(head=0, action=KickerCommand.KICK, power=0.6))
     goal = commands.wait(lambda m: m.command == RefereeCommand.GOAL, timeout=60.0,
                          what="GOAL")
     assert goal.team == RefereeCommand.TEAM_CYAN
@@ -213,3 +219,11 @@ def test_bad_commands_are_refused_and_counted(ros: RosHarness) -> None:
     ros.spin_until(lambda: sum(bridge.rejections.values()) >= 5, what="5 refusals",
                    status=lambda: str(dict(bridge.rejections)))
     assert bridge.rejections[f"{NS}: non-finite voltages"] == 1
+
+
+def test_realtime_mode_steps_without_commands_and_the_watchdog_zeroes(ros: RosHarness) -> None:
+    bridge = _bridge(ros, robots=[NS], poses=[0.0, 0.0, 0.0], ball=[2.0, 0.0], mode="realtime",
+                     start_timeout=0.0)
+    ros.spin_until(lambda: bridge.lockstep.tick > 30, timeout=30.0, what="30 realtime ticks",
+                   status=lambda: f"tick {bridge.lockstep.tick}")
+    assert list(bridge.lockstep.zeroed()) == [NS]
