@@ -10,6 +10,7 @@ NODES: dict[str, str] = {
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
     "odometry": "omni_kinematics.node:OdometryNode",
     "sim": "sim_bridge.node:SimBridgeNode",
+    "vision": "omni_vision.node:VisionNode",
 }
 
 

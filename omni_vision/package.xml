@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
 
   <!-- still empty: dependencies implied by its role (images in, observations out) -->
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>omni_kinematics</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
