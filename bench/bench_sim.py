@@ -9,7 +9,7 @@ bookkeeping run as in a match. ``World.step(0.01)`` is called once per control t
 lockstep bridge does.
 
 Printed, for physics only and again with all eight omni-cameras rendering at 30 Hz (on the
-ticks :func:`sim_bridge.lockstep.frame_due` gives, as the bridge does): simulated seconds per wall
+ticks :func:`omni_runtime.schedule.frame_due` gives, as the bridge does): simulated seconds per wall
 second (real-time factor), wall time per physics step, the time per rendered image, and for
 comparison pybullet's bare ``stepSimulation`` cost in the same scene (so the share of the Python
 work per step shows). No assertion on any figure.
@@ -30,9 +30,9 @@ import pybullet as pb
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from omni_runtime.field import FieldGeometry
+from omni_runtime.schedule import frame_due
 from omni_vision.mirror import MirrorModel
 from sim_bridge.camera import OmniCameraRenderer, RobotDisc
-from sim_bridge.lockstep import frame_due
 from sim_bridge.world import SimParams, World, default_robots
 
 CONTROL_DT = 0.01  # s
@@ -67,7 +67,8 @@ def run(seconds: float, rate: float, seed: int, cameras: bool = False) -> dict[s
                     if st.ball_head != 255:
                         kicks += int(w.kick(n, st.ball_head, 0.6))
             w.step(CONTROL_DT)
-            if camera is not None and frame_due(tick, 1.0 / CONTROL_DT, 30.0):
+            t = tick * CONTROL_DT
+            if camera is not None and frame_due(t, t - CONTROL_DT if tick else None, 1 / 30):
                 r0 = time.perf_counter()
                 states = {n: w.robot_state(n) for n in names}
                 ball = w.ball_state()

@@ -7,6 +7,7 @@ __all__ = ["NODES", "resolve"]
 #: short name -> ``module:Class``
 NODES: dict[str, str] = {
     "control": "omni_control.node:ControlNode",
+    "localization": "omni_localization.node:LocalizationNode",
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
     "odometry": "omni_kinematics.node:OdometryNode",
     "sim": "sim_bridge.node:SimBridgeNode",

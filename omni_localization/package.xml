@@ -8,6 +8,9 @@
   <license>Apache-2.0</license>
 
   <!-- still empty: dependencies implied by its role (observations and odometry in, pose out) -->
+  <exec_depend>omni_kinematics</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -14,7 +14,7 @@ from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
-__all__ = ["Lockstep", "Voltages", "frame_due"]
+__all__ = ["Lockstep", "Voltages"]
 
 Voltages = tuple[float, float, float]
 _ZERO: Voltages = (0.0, 0.0, 0.0)
@@ -105,17 +105,3 @@ class Lockstep:
         """Robots whose voltages the watchdog has zeroed."""
         return [r for r, s in self._state.items() if s.zeroed]
 
-
-def frame_due(tick: int, rate: float, frame_rate: float) -> bool:
-    """True when a ``frame_rate`` stream (camera, markers) has a frame at control tick ``tick``.
-
-    Frame j falls on the first tick at or after ``j / frame_rate``: tick k carries a frame when
-    ``floor(k * frame_rate / rate)`` grows from tick k - 1 to k (and at tick 0). Every node that
-    needs to know whether a tick carries an image uses this, so the schedule is one.
-    """
-    if frame_rate <= 0.0:
-        return False
-    if tick == 0:
-        return True
-    ratio = frame_rate / rate
-    return math.floor(tick * ratio + 1e-9) > math.floor((tick - 1) * ratio + 1e-9)

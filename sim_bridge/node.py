@@ -9,9 +9,9 @@ Per robot ``/<team>/<robot>`` it serves exactly the hardware flows a motor board
 (``visualization_msgs/MarkerArray``: field, goals, flags, robots, ball) for Foxglove or RViz.
 
 Time is the bridge's (:mod:`sim_bridge.bridge`): lockstep by default, the same seed giving the
-same run. An image is due on tick k when ``camera_rate`` frames fall into it
-(:func:`~sim_bridge.lockstep.frame_due`). With ``publish_pose`` it also publishes a ``pose``
-from the ground truth plus the chapter's AWGN (Fig. 6), standing in for localization when a
+same run. An image is due on the ticks :func:`omni_runtime.schedule.frame_due` gives for
+``camera_rate``, the rule localization waits by. With ``publish_pose`` it also publishes a
+``pose`` from the ground truth plus the chapter's AWGN (Fig. 6), standing in for localization when a
 test runs the control stack without vision.
 
     omni-sim [--ros-args -p camera_rate:=0.0 -p seed:=3 ...]
@@ -43,10 +43,11 @@ from omni_runtime.names import FIELD_FRAME
 from omni_runtime.node import all_finite, sec_to_stamp
 from omni_runtime.params import Param, ParameterError
 from omni_runtime.process import NodeSpec, run_nodes
+from omni_runtime.schedule import frame_due
 from omni_vision.mirror import MirrorModel
 from sim_bridge.bridge import BRIDGE_PARAMS, BridgeNode
 from sim_bridge.camera import OmniCameraRenderer, RobotDisc
-from sim_bridge.lockstep import Voltages, frame_due
+from sim_bridge.lockstep import Voltages
 from sim_bridge.model_node import noisy_pose
 from sim_bridge.referee import Referee, RefereeConfig
 from sim_bridge.world import RobotSpec, SimParams, World, default_robots
@@ -174,10 +175,13 @@ class SimBridgeNode(BridgeNode):
             self._referee_tick()
 
     def publish_sensors(self, stamp: TimeMsg) -> None:
-        tick = self.lockstep.tick
-        rate = self.params["rate"]
-        camera_tick = self._camera is not None and frame_due(tick, rate,
-                                                             self.params["camera_rate"])
+        t, dt = self.lockstep.time, self.lockstep.dt
+        prev = t - dt if self.lockstep.tick else None
+
+        def due(rate: float) -> bool:
+            return rate > 0.0 and frame_due(t, prev, 1.0 / rate)
+
+        camera_tick = self._camera is not None and due(self.params["camera_rate"])
         robots = {ns: self.world.robot_state(key) for ns, key in self._keys.items()}
         ball = self.world.ball_state()
         for ns, key in self._keys.items():
@@ -194,8 +198,7 @@ class SimBridgeNode(BridgeNode):
             if camera_tick:
                 self._publish_image(ns, key, stamp, robots, ball)
                 self._publish_kicker(ns, key, stamp)
-        markers_rate = self.params["markers_rate"]
-        if markers_rate > 0.0 and frame_due(tick, rate, markers_rate):
+        if due(self.params["markers_rate"]):
             self._publish_markers(stamp, robots, ball)
 
     def _apply_placements(self) -> None:

@@ -23,8 +23,8 @@ from sensor_msgs.msg import Image, JointState
 from omni_kinematics.dynamics import OmniDynamics
 from omni_kinematics.geometry import RobotParams
 from omni_runtime import qos
+from omni_runtime.schedule import frame_due
 from omni_runtime.testing import RosHarness
-from sim_bridge.lockstep import frame_due
 from sim_bridge.node import SimBridgeNode
 
 NS = "/cyan/r1"
@@ -186,7 +186,9 @@ def test_images_and_kicker_state_on_the_camera_schedule(ros: RosHarness) -> None
     ticks = [round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * 100)
              for m in images.messages]
     # (tick 0's image goes out before the test's subscription is matched)
-    assert ticks == [k for k in range(ticks[0], ticks[-1] + 1) if frame_due(k, 100.0, 30.0)]
+    due = [k for k in range(ticks[0], ticks[-1] + 1)
+           if frame_due(k * 0.01, (k - 1) * 0.01 if k else None, 1 / 30)]
+    assert ticks == due
     assert len(ticks) >= 28
     img = images.messages[0]
     assert (img.width, img.height, img.encoding, img.step) == (240, 240, "rgb8", 720)
