@@ -1,15 +1,20 @@
 """``make match``: the largest end-to-end piece of omni-soccer that exists, until omni-match does.
 
-omni-match (issue 7) needs the simulator, vision, localization and the team AI (issues 4-6).
-Until they land this runs what exists, and says so: eight robots (4 cyan, 4 magenta), each its
-own process with the odometry and control nodes, driven in lockstep by the model bridge (the
-chapter's eq. 15 plant, with the chapter's feedback noise on the pose, Fig. 6 / eq. 42-43), over
-Fast DDS, through the launcher in the chosen grouping. Every robot runs one of the chapter's
-section 8 experiments: the 1 m line, the pure rotation, the sinusoid A near the centre and the
-sinusoids B and C near the field's edges. At the end it prints the tracking figures, measured on
-the ground truth, beside the chapter's.
+omni-match (issue 7) needs the team AI (issue 6) too. Until it lands this runs what exists, and
+says so: eight robots (4 cyan, 4 magenta), each its own process, over Fast DDS in lockstep,
+through the launcher in the chosen grouping, every robot running one of the chapter's section 8
+experiments: the 1 m line, the pure rotation, the sinusoid A near the centre and the sinusoids B
+and C near the field's edges. At the end it prints the tracking figures, measured on the ground
+truth, beside the chapter's. Two plants:
 
-    python -m omni_bringup.match [--grouping per-robot] [--seed 1] [--domain-id 90] [--json]
+* ``sim`` (default): the pybullet simulator with eight omni-cameras; each robot runs the whole
+  robot stack: vision -> observations, odometry, localization (arcs, flags, EKF fusion) -> pose,
+  control -> voltages. This is the chapter's section 8 as it was done: the controller fed back by
+  vision and odometry.
+* ``model``: the dynamics model (eq. 15) with the chapter's noise model on a perfect pose
+  (Fig. 6, eq. 42-43): odometry and control only.
+
+    python -m omni_bringup.match [--plant sim|model] [--grouping per-robot] [--seed 1] [--json]
 """
 
 from __future__ import annotations
@@ -52,23 +57,24 @@ def _tasks() -> list[Task]:
 
     from omni_control.goals import Heading, Limits, sinusoid
 
+    # Laid out so that no two robots' paths come within a robot diameter (pybullet collides them):
+    # the three curves side by side across the centre, as in Fig. 16, the rest at the ends.
     tasks = []
     names = [f"/{team}/r{i}" for team in ("cyan", "magenta") for i in range(1, 5)]
-    line_y = (-3.0, 3.0)
-    for k, y in enumerate(line_y):  # the 1 m line, near the centre line's ends
-        g = MotionGoal(goal_id=1, type=MotionGoal.LINE, waypoints=[Waypoint(x=0.5, y=y)],
+    for k, (x, y) in enumerate(((-5.5, -1.0), (4.5, 1.0))):  # the 1 m line
+        g = MotionGoal(goal_id=1, type=MotionGoal.LINE, waypoints=[Waypoint(x=x + 1.0, y=y)],
                        heading_mode=MotionGoal.HEADING_HOLD)
-        tasks.append(Task(names[k], "line", (-0.5, y, 0.0), g,
+        tasks.append(Task(names[k], "line", (x, y, 0.0), g,
                           np.array([[-50.0, y], [50.0, y]]), None, "8 cm deviation, 4 cm final"))
-    for k, x in enumerate((-4.5, 4.5)):  # the pure rotation
-        g = MotionGoal(goal_id=1, type=MotionGoal.POINT, waypoints=[Waypoint(x=x, y=0.0)],
+    for k, (x, y) in enumerate(((-5.0, 1.5), (5.0, -1.5))):  # the pure rotation
+        g = MotionGoal(goal_id=1, type=MotionGoal.POINT, waypoints=[Waypoint(x=x, y=y)],
                        heading_mode=MotionGoal.HEADING_FIXED, heading=math.pi / 2,
                        max_omega=50.0)  # a step, as the chapter's experiment
-        tasks.append(Task(names[2 + k], "rotation", (x, 0.0, 0.0), g, np.array([[x, 0.0]]),
+        tasks.append(Task(names[2 + k], "rotation", (x, y, 0.0), g, np.array([[x, y]]),
                           math.pi / 2, "0.03 pi rad"))
-    curves = {"sinusoid A": (0.0, 0.0), "sinusoid B": (0.0, 2.2), "sinusoid C": (0.0, -2.2)}
+    curves = {"sinusoid A": (0.0, 0.0), "sinusoid B": (0.0, 2.9), "sinusoid C": (0.0, -2.9)}
     for k, (label, centre) in enumerate(curves.items()):
-        traj = sinusoid(center=centre, wavelength=5.0, amplitude=3.5 if k == 0 else 3.0,
+        traj = sinusoid(center=centre, wavelength=5.0, amplitude=3.5 if k == 0 else 2.0,
                         limits=Limits(v_max=1.2, a_max=1.5), heading=Heading.constant_rate(0.6))
         ts = np.linspace(0.0, traj.duration_s, 80)
         pts = [traj.fn(float(t)) for t in ts]
@@ -79,11 +85,10 @@ def _tasks() -> list[Task]:
         dense = np.array([traj.fn(float(t))[:2] for t in np.linspace(0, traj.duration_s, 2000)])
         tasks.append(Task(names[4 + k], label, (pts[0][0], pts[0][1], 0.0), g, dense, None,
                           "10-12 cm" if k == 0 else "23 cm"))
+    corner = ((3.5, 2.3), (5.2, 2.3), (5.2, 3.5), (3.5, 3.5))  # a path into the corner
     g = MotionGoal(goal_id=1, type=MotionGoal.PATH, heading_mode=MotionGoal.HEADING_ALONG_PATH,
-                   waypoints=[Waypoint(x=x, y=y) for x, y in ((-5.0, -1.0), (-3.0, -1.0),
-                                                              (-3.0, 1.0), (-5.0, 1.0))])
-    tasks.append(Task(names[7], "path", (-5.0, -1.0, 0.0), g,
-                      np.array([[-5, -1], [-3, -1], [-3, 1], [-5, 1]], dtype=float), None, "-"))
+                   waypoints=[Waypoint(x=x, y=y) for x, y in corner])
+    tasks.append(Task(names[7], "path", (*corner[0], 0.0), g, np.array(corner), None, "-"))
     return tasks
 
 
@@ -104,7 +109,36 @@ def _sim_time(truth: list[Any]) -> float:
     return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0
 
 
-def run(grouping: str, seed: int, domain_id: int, timeout: float,
+def _specs(plant: str, tasks: Sequence[Task], seed: int) -> list[Any]:
+    """Node specs of one plant: the bridge in group "sim", each robot's stack in its own group."""
+    from omni_runtime.process import NodeSpec
+
+    bridge = {"robots": [t.ns for t in tasks], "poses": [v for t in tasks for v in t.start],
+              "seed": seed, "lockstep_timeout": 2.0}
+    if plant == "model":
+        specs = [NodeSpec("sim_bridge.model_node:ModelBridgeNode", "model_bridge", "", {
+            **bridge, "pose_noise_xy": 0.01, "pose_noise_theta": 0.01}, group="sim")]
+    else:
+        specs = [NodeSpec("sim_bridge.node:SimBridgeNode", "sim", "", {
+            **bridge, "referee": False, "ball": [-3.6, -3.6], "markers_rate": 0.0}, group="sim")]
+    for t in tasks:
+        control = dict(CALIBRATED_GAINS)
+        if t.experiment == "rotation":  # the chapter's experiment is a step, not a profile
+            control["limits.alpha_max"] = 500.0
+        specs.append(NodeSpec("omni_kinematics.node:OdometryNode", "odometry", t.ns,
+                              {"publish_tf": False}, group=t.ns))
+        specs.append(NodeSpec("omni_control.node:ControlNode", "control", t.ns, control,
+                              group=t.ns))
+        if plant == "sim":
+            x, y, th = t.start
+            specs.append(NodeSpec("omni_vision.node:VisionNode", "vision", t.ns, group=t.ns))
+            specs.append(NodeSpec("omni_localization.node:LocalizationNode", "localization",
+                                  t.ns, {"initial.x": x, "initial.y": y, "initial.theta": th,
+                                         "publish_tf": False}, group=t.ns))
+    return specs
+
+
+def run(plant: str, grouping: str, seed: int, domain_id: int, timeout: float,
         sim_seconds: float) -> dict[str, Any]:
     import rclpy
     from omni_msgs.msg import GroundTruth, MotionStatus
@@ -114,21 +148,10 @@ def run(grouping: str, seed: int, domain_id: int, timeout: float,
     from omni_bringup.launcher import Supervisor, group_nodes
     from omni_runtime import qos
     from omni_runtime.executor import LeanExecutor
-    from omni_runtime.process import NodeSpec
 
     tasks = _tasks()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    specs = [NodeSpec("sim_bridge.model_node:ModelBridgeNode", "model_bridge", "", {
-        "robots": [t.ns for t in tasks], "poses": [v for t in tasks for v in t.start],
-        "pose_noise_xy": 0.01, "pose_noise_theta": 0.01, "seed": seed,
-        "lockstep_timeout": 2.0}, group="sim")]
-    for t in tasks:
-        control = dict(CALIBRATED_GAINS)
-        if t.experiment == "rotation":  # the chapter's experiment is a step, not a profile
-            control["limits.alpha_max"] = 500.0
-        specs.append(NodeSpec("omni_kinematics.node:OdometryNode", "odometry", t.ns, group=t.ns))
-        specs.append(NodeSpec("omni_control.node:ControlNode", "control", t.ns, control,
-                              group=t.ns))
+    specs = _specs(plant, tasks, seed)
     os.environ.update(env)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
@@ -137,7 +160,7 @@ def run(grouping: str, seed: int, domain_id: int, timeout: float,
     executor.add_node(observer)
     truth: list[Any] = []
     done: dict[str, float] = {}
-    observer.create_subscription(GroundTruth, "/sim/ground_truth", truth.append, qos.SENSOR)
+    observer.create_subscription(GroundTruth, "/sim/ground_truth", truth.append, qos.STREAM)
     goal_pubs = {}
     for t in tasks:
         def on_status(msg: Any, ns: str = t.ns) -> None:
@@ -173,7 +196,7 @@ def run(grouping: str, seed: int, domain_id: int, timeout: float,
     if supervisor.failed:
         raise RuntimeError(supervisor.failed)
     wall = time.monotonic() - wall0
-    return _summary(tasks, truth, done, wall, grouping)
+    return _summary(tasks, truth, done, wall, grouping) | {"plant": plant}
 
 
 def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wall: float,
@@ -206,6 +229,8 @@ def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wa
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="make match", description=(__doc__ or "").split("\n")[0])
+    parser.add_argument("--plant", default="sim", choices=("sim", "model"),
+                        help="sim: pybullet + vision + localization; model: eq. 15 + noise")
     parser.add_argument("--grouping", default="per-robot",
                         choices=("per-robot", "per-node", "single"))
     parser.add_argument("--seed", type=int, default=1)
@@ -216,13 +241,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 0 <= args.domain_id <= 101:
         parser.error("--domain-id must be in 0..101")
-    print("omni-match (issue 7) is not built yet: it needs the simulator, vision, localization "
-          "and the team AI.\nRunning the largest end-to-end piece that exists: 8 robots, each "
-          "its own process with odometry + control,\nin lockstep with the model bridge (eq. 15 "
-          "plant, chapter feedback noise), doing the chapter's section 8 experiments.",
-          flush=True)
+    stack = ("the pybullet simulator with 8 omni-cameras; per robot vision, odometry, "
+             "localization\nand control" if args.plant == "sim" else
+             "the eq. 15 model bridge with the chapter's feedback noise; per robot odometry\n"
+             "and control")
+    print("omni-match (issue 7) is not built yet: it needs the team AI (issue 6).\n"
+          f"Running the largest end-to-end piece that exists: {stack}, each robot its own "
+          "process,\nin lockstep, doing the chapter's section 8 experiments.", flush=True)
     try:
-        summary = run(args.grouping, args.seed, args.domain_id, args.timeout, args.sim_seconds)
+        summary = run(args.plant, args.grouping, args.seed, args.domain_id, args.timeout,
+                      args.sim_seconds)
     except RuntimeError as err:
         print(f"match failed: {err}", file=sys.stderr)
         return 1
@@ -230,7 +258,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(summary, indent=2))
         return 0
     print(f"\n{summary['sim_seconds']:.1f} s of sim time in {summary['wall_seconds']:.1f} s "
-          f"wall ({summary['real_time_factor']:.2f}x real time, grouping {summary['grouping']})")
+          f"wall ({summary['real_time_factor']:.2f}x real time, plant {summary['plant']}, "
+          f"grouping {summary['grouping']})")
     print(f"{'robot':12s} {'experiment':11s} {'max deviation':>14s} {'final error':>12s}  "
           f"{'chapter':s}")
     for r in summary["robots"]:
