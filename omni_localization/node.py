@@ -69,7 +69,7 @@ from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
 from omni_runtime.params import Param, ParameterError
 from omni_runtime.schedule import frame_due
 
-__all__ = ["LocalizationNode"]
+__all__ = ["LocalizationNode", "sightings_from_msg"]
 
 _GOALS = {GoalObservation.YELLOW: "yellow", GoalObservation.BLUE: "blue"}
 _FLAGS: dict[int, str | None] = {
@@ -86,6 +86,33 @@ _ENDS: dict[int, str | None] = {
 }
 _NOT_ESTIMATED = 1e6  # covariance of z, roll, pitch
 _SUSPEND_AFTER = 3  # vision timeouts in a row before the node stops waiting
+
+
+def sightings_from_msg(msg: VisionObservations) -> tuple[Sightings, list[str]]:
+    """The core's sightings of a VisionObservations message, and the reasons of refused parts."""
+    goals, flags, refused = [], [], []
+    for g in msg.goals:
+        name = _GOALS.get(g.goal)
+        if name is None:
+            refused.append(f"goal enum {g.goal} is not YELLOW (0) or BLUE (1)")
+            continue
+        goals.append(GoalSighting(name, g.left_bearing, g.right_bearing, g.centre_bearing,
+                                  g.distance if g.has_distance else None, bool(g.occluded),
+                                  float(g.confidence)))
+    for f in msg.flags:
+        if f.flag not in _FLAGS:
+            refused.append(f"flag enum {f.flag} is not FRONT_LEFT .. BACK_RIGHT (0-3) or "
+                           "UNKNOWN (255)")
+            continue
+        end = _ENDS.get(int(f.end), "?")
+        if end == "?":
+            refused.append(f"flag end enum {f.end} is not END_UNKNOWN, END_BLUE or END_YELLOW "
+                           "(0-2)")
+            continue
+        flags.append(FlagSighting(_FLAGS[f.flag], f.bearing,
+                                  f.distance if f.has_distance else None,
+                                  float(f.confidence), end))
+    return Sightings(tuple(goals), tuple(flags)), refused
 
 
 def _ns(stamp: Any) -> int:
@@ -344,29 +371,10 @@ class LocalizationNode(OmniNode):
         self._fuse(msg)
 
     def _sightings(self, msg: VisionObservations) -> Sightings:
-        goals, flags = [], []
-        for g in msg.goals:
-            name = _GOALS.get(g.goal)
-            if name is None:
-                self.reject(f"goal enum {g.goal} is not YELLOW (0) or BLUE (1)")
-                continue
-            goals.append(GoalSighting(name, g.left_bearing, g.right_bearing, g.centre_bearing,
-                                      g.distance if g.has_distance else None, bool(g.occluded),
-                                      float(g.confidence)))
-        for f in msg.flags:
-            if f.flag not in _FLAGS:
-                self.reject(f"flag enum {f.flag} is not FRONT_LEFT .. BACK_RIGHT (0-3) or "
-                            "UNKNOWN (255)")
-                continue
-            end = _ENDS.get(int(getattr(f, "end", 0)), "?")
-            if end == "?":
-                self.reject(f"flag end enum {f.end} is not END_UNKNOWN, END_BLUE or END_YELLOW "
-                            "(0-2)")
-                continue
-            flags.append(FlagSighting(_FLAGS[f.flag], f.bearing,
-                                      f.distance if f.has_distance else None,
-                                      float(f.confidence), end))
-        return Sightings(tuple(goals), tuple(flags))
+        sightings, refused = sightings_from_msg(msg)
+        for reason in refused:
+            self.reject(reason)
+        return sightings
 
     def _fuse(self, msg: VisionObservations) -> None:
         """One image: screen, fix, fuse; then the local world."""

@@ -16,7 +16,7 @@ Goals (5.1.2: the posts give alpha, beta, gamma_Goal)
     (the lowest goal pixel at the edge, ground distance by the mirror model, plus the post
     radius), or from its top (the goal's known height) when the foot is hidden.
     The goal is ``occluded`` (its posts not trusted, 7.1), with its confidence cut, when the
-    region grew across a gap, a robot or dark obstacle overlaps or touches its bearing interval,
+    region grew across a gap, a robot or dark obstacle overlaps or touches one of its post edges,
     a flag touches it, no field is seen beside a post's foot, a post's foot is hidden by
     something other than the ball, or the top profile jumps.
     The centre is the midpoint of the two posts placed at their distances (its bearing and
@@ -278,7 +278,7 @@ class VisionConfig:
     max_goal_gap: float = math.radians(30.0)
     """Widest gap an occluder may cut into a goal, rad."""
     occlusion_margin: float = math.radians(1.5)
-    """A robot this close to a goal's bearing interval (or inside it) occludes it, rad."""
+    """A robot this close to a goal's post edge (or over it) occludes the goal, rad."""
     top_jump: float = 3.0
     """A jump of the goal's top profile between rows by more than this is an occlusion, px."""
     min_ball_area: int = 2
@@ -586,10 +586,14 @@ class VisionDetector:
             left_edge - math.asin(min(1.0, r_post / d_left)))
         right = right_edge if d_right is None else wrap_angle(
             right_edge + math.asin(min(1.0, r_post / d_right)))
-        # occluders: robots and dark obstacles in or beside the interval, flags beside it
+        # occluders: robots and dark obstacles at either post edge, flags beside the goal. A robot
+        # is lower than the mirror's focus, so it can hide only the lower part of a goal; one
+        # standing inside the interval, clear of both edges, leaves the posts measurable (the
+        # centre comes from the posts), so only a robot at an edge makes the goal untrusted.
         for body in bodies:
             b0, b1 = self._interval_bearings(body.row0, body.nrows)
-            if self._overlap(right_edge, left_edge, b0, b1, cfg.occlusion_margin):
+            if any(self._overlap(e, e, b0, b1, cfg.occlusion_margin)
+                   for e in (left_edge, right_edge)):
                 reasons.append("robot")
                 break
         near = (start - 1 + np.arange(length + 2)) % nb

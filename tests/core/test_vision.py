@@ -262,6 +262,17 @@ def test_a_robot_in_front_of_a_post_marks_the_goal_occluded() -> None:
         assert other is not None and not other.occluded
 
 
+def test_a_robot_inside_the_goal_interval_clear_of_the_posts_leaves_the_goal_trusted() -> None:
+    """Robots are lower than the mirror's focus: one in front of the goal's middle hides only
+    its lower part, and both post edges stay where geometry puts them."""
+    pose = (0.0, 0.0, 0.0)
+    det = DETECTOR.detect(CLEAN.render(pose, [RobotDisc(3.5, 0.0, team="magenta")]))
+    g = det.goal("blue")
+    assert g is not None and not g.occluded, g
+    left, right = true_posts(pose, "blue")
+    assert err(g.left_bearing, left) < 1.0 * DEG and err(g.right_bearing, right) < 1.0 * DEG
+
+
 def test_a_tall_occluder_cutting_the_goal_is_grown_over_and_marked() -> None:
     """Chapter 7.1: something taller than the goal cuts it in two; the region grows over the
     gap (both posts still where they are) and the goal is not trusted."""
