@@ -1,0 +1,428 @@
+"""The Behaviour layer (chapter 7.2.3): the building blocks a role runs one after another.
+
+A behaviour reads the robot's :class:`View` of the world each tick and answers a :class:`Result`
+(RUNNING, SUCCESS, FAILURE, the chapter's "success or fail" codes) and an :class:`Action`: a body
+goal for the control module (:class:`Motion`, which the node turns into ``omni_msgs/MotionGoal``)
+and, when the ball is to leave, a :class:`Kick` for the kicker. Paths come from the trajectory
+module (:mod:`role_engine.trajectory`) where a planner is given. All pure: no ROS.
+
+Behaviours, with the chapter's names: :class:`Rotate`, :class:`GoToPosition`,
+:class:`CatchBall`, :class:`DribbleBall`, :class:`ShootToGoal`, :class:`Pass`, :class:`Receive`,
+:class:`Block`, :class:`Intercept`, :class:`KeepGoal`.
+
+The three heads (chapter 6): the ball may be caught, held and kicked at any of the heads at 0,
+120 and 240 deg, so the robot turns only to put the *nearest* head on the wanted direction
+(:func:`head_towards`); with one head it must turn its front.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
+from enum import Enum
+from typing import Any
+
+from omni_kinematics.geometry import wrap_angle
+from omni_runtime.field import FieldGeometry
+
+__all__ = [
+    "HEADS_ONE",
+    "HEADS_THREE",
+    "Action",
+    "Behaviour",
+    "Block",
+    "CatchBall",
+    "DribbleBall",
+    "GoToPosition",
+    "Intercept",
+    "KeepGoal",
+    "Kick",
+    "Motion",
+    "Pass",
+    "Receive",
+    "Result",
+    "Rotate",
+    "ShootToGoal",
+    "View",
+    "head_towards",
+]
+
+Point = tuple[float, float]
+Pose = tuple[float, float, float]
+HEADS_THREE = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
+HEADS_ONE = (0.0,)
+ROBOT_RADIUS = 0.25  # m (sim_bridge: MSL footprint)
+
+
+class Result(Enum):
+    """What a behaviour reports to its role (chapter 7.2.2: success or fail)."""
+
+    RUNNING = 0
+    SUCCESS = 1
+    FAILURE = 2
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A body goal: ``kind`` point/path/stop, field-frame waypoints, heading, limits (0 = node
+    default)."""
+
+    kind: str
+    waypoints: tuple[Point, ...] = ()
+    heading: float | None = None  # FIXED heading; None: hold, unless face is given
+    face: Point | None = None
+    max_speed: float = 0.0
+    max_omega: float = 0.0
+    tolerance: float = 0.0
+
+
+@dataclass(frozen=True)
+class Kick:
+    """Send the ball in the field-frame ``direction`` (rad) with ``power`` in [0, 1]."""
+
+    direction: float
+    power: float
+    mode: str = "kick"  # or "pass"
+
+
+@dataclass(frozen=True)
+class Action:
+    motion: Motion | None = None
+    kick: Kick | None = None
+
+
+@dataclass(frozen=True)
+class View:
+    """What the robot knows this tick, field frame, SI units (from the team world model)."""
+
+    t: float
+    pose: Pose
+    field: FieldGeometry
+    attack_sign: float  # +1: the opponent goal is at +x
+    ball: Point | None = None
+    ball_velocity: Point = (0.0, 0.0)
+    has_ball: bool = False
+    teammates: dict[str, Point] = dataclass_field(default_factory=dict)
+    opponents: tuple[Point, ...] = ()
+    motion_reached: bool = False  # the control module reports REACHED for the current goal
+    kicks: int = 0  # kicks fired by this robot so far (KickerState.kicks)
+    heads: tuple[float, ...] = HEADS_THREE
+
+    @property
+    def opponent_goal(self) -> Point:
+        return (self.attack_sign * self.field.half_length, 0.0)
+
+    @property
+    def own_goal(self) -> Point:
+        return (-self.attack_sign * self.field.half_length, 0.0)
+
+
+def _dist(a: Point, b: Sequence[float]) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def _angle(a: Sequence[float], b: Sequence[float]) -> float:
+    return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+def head_towards(heading: float, direction: float, heads: Sequence[float] = HEADS_THREE
+                 ) -> tuple[int, float]:
+    """The head nearest to the field ``direction`` and the robot heading that puts it there.
+
+    With three heads the turn is at most 60 deg, with one up to 180 deg (chapter 6).
+    """
+    best = min(range(len(heads)), key=lambda i: abs(wrap_angle(direction - heading - heads[i])))
+    return best, wrap_angle(direction - heads[best])
+
+
+class Behaviour:
+    """Base: ``tick(view) -> (Result, Action)``; ``name`` is the chapter's (without ``beh``)."""
+
+    name = "Behaviour"
+    timeout = 30.0  # s of sim time before FAILURE
+
+    def __init__(self) -> None:
+        self.started: float | None = None
+
+    def tick(self, view: View) -> tuple[Result, Action]:
+        if self.started is None:
+            self.started = view.t
+        if view.t - self.started > self.timeout:
+            return Result.FAILURE, Action(Motion("stop"))
+        return self.step(view)
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        raise NotImplementedError
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name}
+
+
+class Rotate(Behaviour):
+    """Turn in place to a field heading (behRotate)."""
+
+    name = "Rotate"
+    timeout = 5.0
+
+    def __init__(self, heading: float, tolerance: float = 0.05) -> None:
+        super().__init__()
+        self.heading, self.tolerance = heading, tolerance
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        if abs(wrap_angle(self.heading - view.pose[2])) < self.tolerance:
+            return Result.SUCCESS, Action(Motion("stop"))
+        return Result.RUNNING, Action(Motion("point", ((view.pose[0], view.pose[1]),),
+                                             heading=self.heading))
+
+
+class GoToPosition(Behaviour):
+    """Go to a field point, facing a point or holding a heading (path from the planner)."""
+
+    name = "GoToPosition"
+
+    def __init__(self, target: Point, heading: float | None = None, face: Point | None = None,
+                 tolerance: float = 0.1, max_speed: float = 0.0, planner: Any = None,
+                 hold: bool = False) -> None:
+        super().__init__()
+        self.target, self.heading, self.face = target, heading, face
+        self.tolerance, self.max_speed, self.planner, self.hold = (tolerance, max_speed, planner,
+                                                                    hold)
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        x, y, _ = view.pose
+        near = _dist(self.target, (x, y)) < self.tolerance
+        points: tuple[Point, ...] = (self.target,)
+        if self.planner is not None and not near:
+            plan = self.planner.replan((x, y), self.target, view.opponents)
+            points = tuple(plan.waypoints[1:]) or (self.target,)
+        motion = Motion("path" if len(points) > 1 else "point", points, heading=self.heading,
+                        face=self.face, max_speed=self.max_speed, tolerance=self.tolerance)
+        if near and not self.hold:
+            return Result.SUCCESS, Action(motion)
+        return Result.RUNNING, Action(motion)
+
+
+class CatchBall(Behaviour):
+    """Get the ball into the nearest head (behCatchBall): approach behind it, head first."""
+
+    name = "CatchBall"
+    timeout = 20.0
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        if view.has_ball:
+            return Result.SUCCESS, Action(Motion("stop"))
+        if view.ball is None:
+            return Result.FAILURE, Action(Motion("stop"))
+        x, y, th = view.pose
+        bx, by = view.ball
+        direction = _angle((x, y), (bx, by))
+        _, heading = head_towards(th, direction, view.heads)
+        d = _dist(view.ball, (x, y))
+        reach = ROBOT_RADIUS + view.field.ball_radius
+        if d > reach + 0.4:  # far: run to a point short of the ball, turning the head to it
+            tx, ty = bx - (reach + 0.05) * math.cos(direction), by - (reach + 0.05) * math.sin(
+                direction)
+            return Result.RUNNING, Action(Motion("point", ((tx, ty),), heading=heading,
+                                                 tolerance=0.05))
+        # close: drive the head onto the ball, slowly
+        tx, ty = bx - (reach - 0.02) * math.cos(direction), by - (reach - 0.02) * math.sin(
+            direction)
+        return Result.RUNNING, Action(Motion("point", ((tx, ty),), heading=heading,
+                                             max_speed=0.6, tolerance=0.02))
+
+
+class DribbleBall(Behaviour):
+    """Carry the held ball towards a target until within ``distance`` of it (behDribbleBall)."""
+
+    name = "DribbleBall"
+
+    def __init__(self, target: Point | None = None, distance: float = 3.0,
+                 max_speed: float = 1.0) -> None:
+        super().__init__()
+        self.target, self.distance, self.max_speed = target, distance, max_speed
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        if not view.has_ball:
+            return Result.FAILURE, Action(Motion("stop"))
+        goal = self.target or view.opponent_goal
+        x, y, th = view.pose
+        d = _dist(goal, (x, y))
+        if d <= self.distance:
+            return Result.SUCCESS, Action(Motion("stop"))
+        ux, uy = (goal[0] - x) / d, (goal[1] - y) / d
+        step = min(1.5, d - self.distance + 0.2)
+        return Result.RUNNING, Action(Motion("point", ((x + ux * step, y + uy * step),),
+                                             heading=th, max_speed=self.max_speed,
+                                             max_omega=1.5))
+
+
+class _KickBehaviour(Behaviour):
+    """Turn the holding head onto the direction, then kick (the kicker node fires when aimed)."""
+
+    timeout = 6.0
+    power = 1.0
+    mode = "kick"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._kicks_at_start: int | None = None
+
+    def direction(self, view: View) -> float:
+        raise NotImplementedError
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        if self._kicks_at_start is None:
+            self._kicks_at_start = view.kicks
+        if view.kicks > self._kicks_at_start:
+            return Result.SUCCESS, Action(Motion("stop"))
+        if not view.has_ball:
+            return Result.FAILURE, Action(Motion("stop"))
+        direction = self.direction(view)
+        _, heading = head_towards(view.pose[2], direction, view.heads)
+        x, y, _ = view.pose
+        return Result.RUNNING, Action(Motion("point", ((x, y),), heading=heading, max_omega=1.5),
+                                      Kick(direction, self.power, self.mode))
+
+
+class ShootToGoal(_KickBehaviour):
+    """Kick at the opponent goal, aiming at the side the nearest opponent leaves open."""
+
+    name = "ShootToGoal"
+
+    def direction(self, view: View) -> float:
+        gx, _ = view.opponent_goal
+        half = view.field.goal_width / 2.0 - 0.25
+        x, y, _ = view.pose
+        keeper = min(view.opponents, key=lambda o: _dist(o, (gx, 0.0)), default=None)
+        aim_y = 0.0
+        if keeper is not None and _dist(keeper, (gx, 0.0)) < 1.5:
+            aim_y = -half if keeper[1] > 0 else half
+        return _angle((x, y), (gx, aim_y))
+
+
+class Pass(_KickBehaviour):
+    """Kick to a teammate with the power for its distance (behPass)."""
+
+    name = "Pass"
+    mode = "pass"
+
+    def __init__(self, receiver: str) -> None:
+        super().__init__()
+        self.receiver = receiver
+
+    def direction(self, view: View) -> float:
+        mate = view.teammates.get(self.receiver)
+        if mate is None:
+            return view.pose[2]
+        d = _dist(mate, view.pose)
+        # rolling deceleration 0.3 m/s^2, arrive at about 1.5 m/s; 8 m/s at power 1
+        self.power = min(1.0, math.sqrt(1.5**2 + 2 * 0.3 * d) / 8.0)
+        return _angle(view.pose, mate)
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        if self.receiver not in view.teammates:
+            return Result.FAILURE, Action(Motion("stop"))
+        return super().step(view)
+
+
+class Receive(Behaviour):
+    """Stand on the incoming ball's line with the nearest head towards it (behReceive)."""
+
+    name = "Receive"
+    timeout = 10.0
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        if view.has_ball:
+            return Result.SUCCESS, Action(Motion("stop"))
+        if view.ball is None:
+            return Result.RUNNING, Action(Motion("stop"))
+        x, y, th = view.pose
+        bx, by = view.ball
+        vx, vy = view.ball_velocity
+        speed = math.hypot(vx, vy)
+        target = (x, y)
+        if speed > 0.3:  # the point of the ball's line nearest to us
+            ux, uy = vx / speed, vy / speed
+            s = max(0.0, (x - bx) * ux + (y - by) * uy)
+            target = (bx + s * ux, by + s * uy)
+        _, heading = head_towards(th, _angle(target, (bx, by)), view.heads)
+        return Result.RUNNING, Action(Motion("point", (target,), heading=heading,
+                                             tolerance=0.03))
+
+
+class Intercept(Behaviour):
+    """Run to where the moving ball can be met first (behIntercept); SUCCESS when at it."""
+
+    name = "Intercept"
+    timeout = 8.0
+
+    def __init__(self, speed: float = 1.5) -> None:
+        super().__init__()
+        self.speed = speed
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        if view.ball is None:
+            return Result.FAILURE, Action(Motion("stop"))
+        x, y, th = view.pose
+        bx, by = view.ball
+        vx, vy = view.ball_velocity
+        meet = (bx, by)
+        for k in range(1, 31):  # earliest time the robot can be at the ball's future place
+            t = 0.1 * k
+            p = (bx + vx * t, by + vy * t)
+            if _dist(p, (x, y)) <= self.speed * t:
+                meet = p
+                break
+        if _dist(view.ball, (x, y)) < ROBOT_RADIUS + view.field.ball_radius + 0.15:
+            return Result.SUCCESS, Action(Motion("stop"))
+        _, heading = head_towards(th, _angle((x, y), view.ball), view.heads)
+        return Result.RUNNING, Action(Motion("point", (meet,), heading=heading))
+
+
+class Block(Behaviour):
+    """Stand between the ball and the own goal at ``distance`` from the goal (behBlock)."""
+
+    name = "Block"
+
+    def __init__(self, distance: float = 2.5, offset: float = 0.0) -> None:
+        super().__init__()
+        self.distance, self.offset = distance, offset
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        gx, gy = view.own_goal
+        ball = view.ball or (0.0, 0.0)
+        a = _angle((gx, gy), ball)
+        d = min(self.distance, max(0.5, _dist(ball, (gx, gy)) - 0.6))
+        px = gx + d * math.cos(a) - self.offset * math.sin(a)
+        py = gy + d * math.sin(a) + self.offset * math.cos(a)
+        return Result.RUNNING, Action(Motion("point", ((px, py),), face=ball, tolerance=0.05))
+
+
+class KeepGoal(Behaviour):
+    """The keeper: on an arc before the goal, between the ball (or its path) and the goal."""
+
+    name = "KeepGoal"
+
+    def __init__(self, depth: float = 0.45) -> None:
+        super().__init__()
+        self.depth = depth
+
+    def step(self, view: View) -> tuple[Result, Action]:
+        gx, _ = view.own_goal
+        f = view.field
+        inward = view.attack_sign  # from the own goal line into the field
+        line_x = gx + inward * self.depth
+        half = f.goal_width / 2.0
+        ball = view.ball or (0.0, 0.0)
+        bx, by = ball
+        vx, vy = view.ball_velocity
+        target_y = by * self.depth / max(self.depth, abs(bx - gx)) if view.ball else 0.0
+        if view.ball is not None and vx * -inward > 0.3:  # ball coming: meet its line
+            t = (line_x - bx) / vx
+            if t > 0:
+                target_y = by + vy * t
+        target_y = max(-half, min(half, target_y))
+        return Result.RUNNING, Action(Motion("point", ((line_x, target_y),), face=ball,
+                                             max_speed=2.0, tolerance=0.03))

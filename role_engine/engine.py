@@ -1,0 +1,142 @@
+"""The Role Engine (chapter 7.2.2): runs the assigned role as a sequence of behaviours.
+
+It initiates a newly assigned role by properly ending the previous one (the old behaviour is
+dropped and the robot told to stop before the new role's first behaviour starts), determines the
+behaviour the role needs from the robot's state and the AI Core's parameters (shooting distance,
+home position, pass target), feeds it to the Behaviour layer tick by tick, watches its result
+(success, failure, running) and chooses the next. Chapter 7.3's example is the Attacker:
+CatchBall until the ball is held, DribbleBall to the shooting distance, ShootToGoal, and again.
+
+Roles (``omni_msgs/Role``): GoalKeeper, CenterDefence, Defender, Supporter,
+CenterFieldSupporter, Attacker and the set-piece roles Kicker, Receiver, Wall, Park.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from role_engine.behaviours import (
+    Action,
+    Behaviour,
+    Block,
+    CatchBall,
+    DribbleBall,
+    GoToPosition,
+    Intercept,
+    KeepGoal,
+    Motion,
+    Pass,
+    Receive,
+    Result,
+    ShootToGoal,
+    View,
+)
+
+__all__ = ["ROLE_NAMES", "RoleEngine", "RoleParams"]
+
+# omni_msgs/Role ids (kept here so the core does not import ROS).
+NONE, GOAL_KEEPER, CENTER_DEFENCE, DEFENDER, SUPPORTER, CENTER_FIELD_SUPPORTER, ATTACKER, \
+    KICKER, RECEIVER, WALL, PARK = range(11)
+ROLE_NAMES = {NONE: "None", GOAL_KEEPER: "GoalKeeper", CENTER_DEFENCE: "CenterDefence",
+              DEFENDER: "Defender", SUPPORTER: "Supporter",
+              CENTER_FIELD_SUPPORTER: "CenterFieldSupporter", ATTACKER: "Attacker",
+              KICKER: "Kicker", RECEIVER: "Receiver", WALL: "Wall", PARK: "Park"}
+
+
+@dataclass(frozen=True)
+class RoleParams:
+    """The parameters that come with a role (``omni_msgs/RoleParameters``)."""
+
+    shooting_distance: float = 3.0
+    home: tuple[float, float] | None = None
+    pass_target: str = ""
+    max_speed: float = 0.0
+
+
+def _fast_ball(view: View) -> bool:
+    return math.hypot(*view.ball_velocity) > 1.0
+
+
+class RoleEngine:
+    """One robot's role and its running behaviour; :meth:`tick` gives the action of this tick."""
+
+    def __init__(self, planner: Any = None) -> None:
+        self.role = NONE
+        self.params = RoleParams()
+        self.behaviour: Behaviour | None = None
+        self.result = Result.RUNNING
+        self.planner = planner
+        self._ending = False
+
+    def assign(self, role: int, params: RoleParams) -> None:
+        """Take a new role (or new parameters); ends the old role properly."""
+        if role not in ROLE_NAMES:
+            raise ValueError(f"role id {role} is not one of {sorted(ROLE_NAMES)}")
+        if role != self.role:
+            self.behaviour = None
+            self._ending = self.role != NONE  # one tick of "stop" ends the old role
+            self.result = Result.RUNNING
+        self.role, self.params = role, params
+
+    @property
+    def behaviour_name(self) -> str:
+        return self.behaviour.name if self.behaviour is not None else ""
+
+    def tick(self, view: View) -> Action:
+        if self._ending:
+            self._ending = False
+            return Action(Motion("stop"))
+        if self.role == NONE:
+            return Action(Motion("stop"))
+        self.behaviour = self._choose(view)
+        self.result, action = self.behaviour.tick(view)
+        return action
+
+    # -- the roles: which behaviour now -----------------------------------------------------
+    def _choose(self, view: View) -> Behaviour:
+        role, p = self.role, self.params
+        current = self.behaviour
+        if role in (ATTACKER, KICKER):
+            if view.has_ball:
+                near = math.hypot(view.opponent_goal[0] - view.pose[0],
+                                  view.opponent_goal[1] - view.pose[1]) <= p.shooting_distance
+                if role == KICKER and p.pass_target and p.pass_target in view.teammates:
+                    return self._keep(current, Pass, lambda: Pass(p.pass_target))
+                if near:
+                    return self._keep(current, ShootToGoal, ShootToGoal)
+                return self._keep(current, DribbleBall,
+                                  lambda: DribbleBall(distance=p.shooting_distance))
+            if view.ball is not None and _fast_ball(view):
+                return self._keep(current, Intercept, Intercept)
+            return self._keep(current, CatchBall, CatchBall)
+        if role == GOAL_KEEPER:
+            if view.has_ball:
+                return self._keep(current, ShootToGoal, ShootToGoal)  # clear it forward
+            return self._keep(current, KeepGoal, KeepGoal)
+        if role == CENTER_DEFENCE:
+            return self._keep(current, Block, lambda: Block(2.5))
+        if role == DEFENDER:
+            side = 1.0 if (view.ball or (0.0, 0.0))[1] < 0 else -1.0
+            return self._keep(current, Block, lambda: Block(3.5, offset=side * 1.0))
+        if role == WALL:
+            return self._keep(current, Block, lambda: Block(4.0))
+        if role in (RECEIVER, SUPPORTER) and view.ball is not None and _fast_ball(view):
+            return self._keep(current, Receive, Receive)
+        if role == SUPPORTER:
+            ball = view.ball or (0.0, 0.0)
+            side = -1.0 if ball[1] > 0 else 1.0
+            spot = (ball[0] - view.attack_sign * 1.5, max(-3.0, min(3.0, ball[1] + side * 2.0)))
+            return GoToPosition(spot, face=view.ball, planner=self.planner, hold=True)
+        home = p.home or (-view.attack_sign * 2.0, 0.0)
+        return self._keep(current, GoToPosition,
+                          lambda: GoToPosition(home, face=view.ball, planner=self.planner,
+                                               hold=role != PARK))
+
+    def _keep(self, current: Behaviour | None, kind: type, make: Any) -> Behaviour:
+        """The running behaviour if it is already of ``kind`` and running, else a new one."""
+        if current is not None and isinstance(current, kind) and self.result is Result.RUNNING:
+            return current
+        behaviour: Behaviour = make()
+        return behaviour

@@ -1,0 +1,177 @@
+"""Role Engine and Behaviour layer (chapter 7.2.2-7.3) on a small kinematic world, no ROS."""
+
+from __future__ import annotations
+
+import math
+
+from omni_kinematics.geometry import wrap_angle
+from omni_runtime.field import FieldGeometry
+from role_engine.behaviours import (
+    HEADS_ONE,
+    HEADS_THREE,
+    Action,
+    Block,
+    KeepGoal,
+    Pass,
+    Result,
+    View,
+    head_towards,
+)
+from role_engine.engine import ATTACKER, GOAL_KEEPER, SUPPORTER, RoleEngine, RoleParams
+
+FIELD = FieldGeometry()
+
+
+def test_nearest_head_turns_at_most_60_deg_with_three_heads_180_with_one() -> None:
+    worst3 = worst1 = 0.0
+    for k in range(360):
+        direction = math.radians(k) - math.pi
+        for heading in (0.0, 1.0, -2.5):
+            head, need = head_towards(heading, direction, HEADS_THREE)
+            assert abs(wrap_angle(need + HEADS_THREE[head] - direction)) < 1e-9
+            worst3 = max(worst3, abs(wrap_angle(need - heading)))
+            _, need1 = head_towards(heading, direction, HEADS_ONE)
+            worst1 = max(worst1, abs(wrap_angle(need1 - heading)))
+    assert worst3 <= math.radians(60) + 1e-9 and worst1 > math.radians(170)
+
+
+class Kinematic:
+    """A robot that moves to the commanded point at 1.5 m/s and turns at 3 rad/s; the ball is
+    caught when a head is within reach of it, and leaves at 8 m/s * power when kicked aimed."""
+
+    def __init__(self, pose: tuple[float, float, float], ball: tuple[float, float]) -> None:
+        self.pose, self.ball = pose, ball
+        self.has_ball, self.kicks, self.t = False, 0, 0.0
+        self.ball_v = (0.0, 0.0)
+        self.kick_dirs: list[float] = []
+
+    def view(self) -> View:
+        return View(t=self.t, pose=self.pose, field=FIELD, attack_sign=1.0, ball=self.ball,
+                    ball_velocity=self.ball_v, has_ball=self.has_ball, kicks=self.kicks,
+                    opponents=((5.7, 0.2),))
+
+    def apply(self, action: Action, dt: float = 0.05) -> None:
+        x, y, th = self.pose
+        m = action.motion
+        if m is not None and m.kind in ("point", "path") and m.waypoints:
+            tx, ty = m.waypoints[0]
+            d = math.hypot(tx - x, ty - y)
+            v = min(d, (m.max_speed or 1.5) * dt)
+            if d > 1e-9:
+                x, y = x + v * (tx - x) / d, y + v * (ty - y) / d
+            want = m.heading if m.heading is not None else th
+            if m.face is not None:
+                want = math.atan2(m.face[1] - y, m.face[0] - x)
+            th = th + max(-3.0 * dt, min(3.0 * dt, wrap_angle(want - th)))
+        self.pose = (x, y, wrap_angle(th))
+        if self.has_ball:
+            self.ball = (x + 0.36 * math.cos(th), y + 0.36 * math.sin(th))
+            if action.kick is not None and abs(wrap_angle(action.kick.direction - th)) < 0.05:
+                self.has_ball, self.kicks = False, self.kicks + 1
+                self.kick_dirs.append(action.kick.direction)
+                self.ball_v = (8.0 * math.cos(th), 8.0 * math.sin(th))
+        else:
+            bx, by = self.ball
+            hx, hy = x + 0.25 * math.cos(th), y + 0.25 * math.sin(th)  # head 0 only here
+            if math.hypot(bx - hx, by - hy) < 0.14:
+                self.has_ball = True
+        self.t += dt
+
+
+def test_attacker_catches_dribbles_to_the_shooting_distance_and_shoots() -> None:
+    world = Kinematic((-2.0, -1.0, 0.0), (1.0, 1.0))
+    engine = RoleEngine()
+    engine.assign(ATTACKER, RoleParams(shooting_distance=2.5))
+    seen: list[str] = []
+    for _ in range(1200):
+        view = world.view()
+        # this tiny world has one head, so the engine must use head 0
+        view = View(**{**view.__dict__, "heads": HEADS_ONE})
+        action = engine.tick(view)
+        if not seen or seen[-1] != engine.behaviour_name:
+            seen.append(engine.behaviour_name)
+        world.apply(action)
+        if world.kicks:
+            break
+    assert seen[:3] == ["CatchBall", "DribbleBall", "ShootToGoal"], seen
+    assert world.kicks == 1
+    gx = FIELD.half_length
+    dist = math.hypot(gx - world.pose[0], world.pose[1])
+    assert dist <= 2.5 + 0.1
+    # the shot goes inside the goal, away from the keeper standing at y = +0.2
+    d = world.kick_dirs[0]
+    x, y, _ = world.pose
+    y_at_goal = y + math.tan(d) * (gx - x)
+    assert -FIELD.goal_width / 2 < y_at_goal < 0.0
+
+
+def test_a_new_role_ends_the_old_one_first() -> None:
+    engine = RoleEngine()
+    view = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=(2.0, 0.0))
+    engine.assign(ATTACKER, RoleParams())
+    engine.tick(view)
+    assert engine.behaviour_name == "CatchBall"
+    engine.assign(GOAL_KEEPER, RoleParams())
+    assert engine.tick(view).motion.kind == "stop"  # type: ignore[union-attr]
+    engine.tick(view)
+    assert engine.behaviour_name == "KeepGoal"
+    # same role again: the running behaviour continues (no restart)
+    running = engine.behaviour
+    engine.assign(GOAL_KEEPER, RoleParams())
+    engine.tick(view)
+    assert engine.behaviour is running
+
+
+def test_keeper_stays_in_the_goal_mouth_and_meets_a_shot_on_its_line() -> None:
+    keep = KeepGoal()
+    gx = -FIELD.half_length
+    for ball in ((-3.0, 3.0), (0.0, -3.5), (-5.0, 0.5)):
+        view = View(t=0.0, pose=(gx + 0.5, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=ball)
+        result, action = keep.tick(view)
+        (x, y), = action.motion.waypoints  # type: ignore[union-attr]
+        assert result is Result.RUNNING and abs(x - (gx + 0.45)) < 1e-9
+        assert abs(y) <= FIELD.goal_width / 2 and (y == 0.0 or math.copysign(1, y) ==
+                                                   math.copysign(1, ball[1]))
+    # a shot from (-2, 2) towards the goal's lower half: the keeper goes to where it crosses
+    view = View(t=0.0, pose=(gx + 0.5, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=(-2.0, 2.0),
+                ball_velocity=(-4.0, -2.5))
+    _, action = keep.tick(view)
+    (x, y), = action.motion.waypoints  # type: ignore[union-attr]
+    t = (x - -2.0) / -4.0
+    assert abs(y - (2.0 - 2.5 * t)) < 1e-9 or abs(y) == FIELD.goal_width / 2
+
+
+def test_block_stands_on_the_ball_goal_line() -> None:
+    _, action = Block(2.5).tick(View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0,
+                                     ball=(0.0, 2.0)))
+    (x, y), = action.motion.waypoints  # type: ignore[union-attr]
+    gx = -FIELD.half_length
+    assert abs(math.hypot(x - gx, y) - 2.5) < 1e-9
+    assert abs(math.atan2(y, x - gx) - math.atan2(2.0, 0.0 - gx)) < 1e-9
+
+
+def test_pass_power_grows_with_the_receivers_distance_and_aims_at_it() -> None:
+    powers = []
+    for d in (2.0, 5.0, 9.0):
+        p = Pass("r3")
+        view = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True,
+                    teammates={"r3": (d * 0.6, d * 0.8)})
+        _, action = p.tick(view)
+        assert action.kick is not None and action.kick.mode == "pass"
+        assert abs(action.kick.direction - math.atan2(0.8, 0.6)) < 1e-9
+        powers.append(action.kick.power)
+    assert powers == sorted(powers) and 0.0 < powers[0] < powers[-1] <= 1.0
+    result, _ = Pass("r9").tick(View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0,
+                                     has_ball=True))
+    assert result is Result.FAILURE
+
+
+def test_supporter_receives_a_fast_ball() -> None:
+    engine = RoleEngine()
+    engine.assign(SUPPORTER, RoleParams())
+    view = View(t=0.0, pose=(2.0, 1.0, 0.0), field=FIELD, attack_sign=1.0, ball=(-1.0, 1.0),
+                ball_velocity=(3.0, 0.0))
+    action = engine.tick(view)
+    assert engine.behaviour_name == "Receive"
+    (x, y), = action.motion.waypoints  # type: ignore[union-attr]
+    assert abs(y - 1.0) < 1e-9 and abs(x - 2.0) < 1e-9  # already on the ball's line
