@@ -10,6 +10,7 @@ NODES: dict[str, str] = {
     "localization": "omni_localization.node:LocalizationNode",
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
     "odometry": "omni_kinematics.node:OdometryNode",
+    "role_engine": "role_engine.node:RoleEngineNode",
     "sim": "sim_bridge.node:SimBridgeNode",
     "vision": "omni_vision.node:VisionNode",
 }

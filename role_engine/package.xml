@@ -9,6 +9,9 @@
 
   <!-- still empty: dependencies implied by its role (roles in, motion goals and kicks out) -->
   <exec_depend>omni_runtime</exec_depend>
+  <exec_depend>omni_kinematics</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
 
   <export>
