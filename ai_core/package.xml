@@ -8,6 +8,9 @@
   <license>Apache-2.0</license>
 
   <!-- still empty: dependencies implied by its role (game state and world model in, roles out) -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
 

@@ -6,6 +6,7 @@ __all__ = ["NODES", "resolve"]
 
 #: short name -> ``module:Class``
 NODES: dict[str, str] = {
+    "ai_core": "ai_core.node:AiCoreNode",
     "control": "omni_control.node:ControlNode",
     "localization": "omni_localization.node:LocalizationNode",
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
