@@ -42,6 +42,8 @@ from collections import Counter, deque
 from dataclasses import dataclass
 from enum import Enum, IntEnum
 
+from omni_runtime.referee_codes import CommandType, Stage, Team
+
 __all__ = [
     "TABLE_1",
     "CommandType",
@@ -79,47 +81,6 @@ class Possession(IntEnum):
     OWN = 1
     OPPONENT = 2
     CONTESTED = 3
-
-
-class CommandType(IntEnum):
-    """``omni_msgs/RefereeCommand`` commands (same names, same values).
-
-    The same mirror as ``sim_bridge.referee.CommandType``, kept here so that the AI Core does not
-    depend on the simulator package (and pybullet) on a real robot team.
-    """
-
-    STOP = 0
-    START = 1
-    KICKOFF = 2
-    FREEKICK = 3
-    GOALKICK = 4
-    THROWIN = 5
-    CORNER = 6
-    PENALTY = 7
-    GOAL = 8
-    DROPPED_BALL = 9
-    END_HALF = 10
-    HALT = 11
-    PARK = 12
-    END_GAME = 13
-
-
-class Team(IntEnum):
-    """``omni_msgs/RefereeCommand`` TEAM_* constants."""
-
-    NONE = 0
-    CYAN = 1
-    MAGENTA = 2
-
-
-class Stage(IntEnum):
-    """``omni_msgs/RefereeState`` STAGE_* constants."""
-
-    PRE_GAME = 0
-    FIRST_HALF = 1
-    HALF_TIME = 2
-    SECOND_HALF = 3
-    ENDED = 4
 
 
 class Phase(Enum):

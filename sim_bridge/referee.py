@@ -111,12 +111,12 @@ import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
-from enum import IntEnum
 from typing import Any
 
 from omni_runtime.config import check_fields, from_mapping
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import TEAMS
+from omni_runtime.referee_codes import CommandType, Stage, Team
 
 __all__ = [
     "Command",
@@ -134,60 +134,6 @@ Point3 = tuple[float, float, float]
 Pose2 = tuple[float, float, float]
 
 _EPS = 1e-9
-
-
-class CommandType(IntEnum):
-    """``omni_msgs/RefereeCommand`` command constants (same names, same values)."""
-
-    STOP = 0
-    START = 1
-    KICKOFF = 2
-    FREEKICK = 3
-    GOALKICK = 4
-    THROWIN = 5
-    CORNER = 6
-    PENALTY = 7
-    GOAL = 8
-    DROPPED_BALL = 9
-    END_HALF = 10
-    HALT = 11
-    PARK = 12
-    END_GAME = 13
-
-
-class Team(IntEnum):
-    """``omni_msgs/RefereeCommand`` TEAM_* constants."""
-
-    NONE = 0
-    CYAN = 1
-    MAGENTA = 2
-
-    @classmethod
-    def of(cls, name: str) -> Team:
-        """``"cyan"`` -> ``Team.CYAN``."""
-        return cls[name.upper()]
-
-    @property
-    def label(self) -> str:
-        """``Team.CYAN`` -> ``"cyan"``."""
-        return self.name.lower()
-
-    def other(self) -> Team:
-        if self is Team.CYAN:
-            return Team.MAGENTA
-        if self is Team.MAGENTA:
-            return Team.CYAN
-        return Team.NONE
-
-
-class Stage(IntEnum):
-    """``omni_msgs/RefereeState`` STAGE_* constants."""
-
-    PRE_GAME = 0
-    FIRST_HALF = 1
-    HALF_TIME = 2
-    SECOND_HALF = 3
-    ENDED = 4
 
 
 @dataclass(frozen=True)
