@@ -14,6 +14,7 @@ NODES: dict[str, str] = {
     "role_engine": "role_engine.node:RoleEngineNode",
     "sim": "sim_bridge.node:SimBridgeNode",
     "vision": "omni_vision.node:VisionNode",
+    "world_model": "world_model.node:WorldModelNode",
 }
 
 

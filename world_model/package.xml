@@ -8,6 +8,11 @@
   <license>Apache-2.0</license>
 
   <!-- still empty: dependencies implied by its role (local worlds in, team world model out) -->
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>omni_localization</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-filterpy-pip</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
 
