@@ -7,6 +7,7 @@
   <maintainer email="maintainers@omni-soccer.org">omni-soccer maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>omni_kicker</exec_depend>
   <exec_depend>world_model</exec_depend>
   <exec_depend>ai_core</exec_depend>
   <exec_depend>role_engine</exec_depend>

@@ -8,6 +8,7 @@ __all__ = ["NODES", "resolve"]
 NODES: dict[str, str] = {
     "ai_core": "ai_core.node:AiCoreNode",
     "control": "omni_control.node:ControlNode",
+    "kicker": "omni_kicker.node:KickerNode",
     "localization": "omni_localization.node:LocalizationNode",
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
     "odometry": "omni_kinematics.node:OdometryNode",

@@ -8,6 +8,11 @@
   <license>Apache-2.0</license>
 
   <!-- still empty: dependencies implied by its role (kick requests in, kicker commands out) -->
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>omni_kinematics</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
 

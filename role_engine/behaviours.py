@@ -24,6 +24,7 @@ from dataclasses import field as dataclass_field
 from enum import Enum
 from typing import Any
 
+from omni_kicker.heads import choose_head, pass_power
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime.field import FieldGeometry
 
@@ -51,8 +52,8 @@ __all__ = [
 
 Point = tuple[float, float]
 Pose = tuple[float, float, float]
-HEADS_THREE = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
-HEADS_ONE = (0.0,)
+HEADS_THREE = 3
+HEADS_ONE = 1
 ROBOT_RADIUS = 0.25  # m (sim_bridge: MSL footprint)
 
 
@@ -108,7 +109,7 @@ class View:
     opponents: tuple[Point, ...] = ()
     motion_reached: bool = False  # the control module reports REACHED for the current goal
     kicks: int = 0  # kicks fired by this robot so far (KickerState.kicks)
-    heads: tuple[float, ...] = HEADS_THREE
+    heads: int = HEADS_THREE  # kicker heads the robot may use (omni_kicker.heads)
 
     @property
     def opponent_goal(self) -> Point:
@@ -127,14 +128,13 @@ def _angle(a: Sequence[float], b: Sequence[float]) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 
-def head_towards(heading: float, direction: float, heads: Sequence[float] = HEADS_THREE
+def head_towards(heading: float, direction: float, heads: int = HEADS_THREE
                  ) -> tuple[int, float]:
-    """The head nearest to the field ``direction`` and the robot heading that puts it there.
-
-    With three heads the turn is at most 60 deg, with one up to 180 deg (chapter 6).
-    """
-    best = min(range(len(heads)), key=lambda i: abs(wrap_angle(direction - heading - heads[i])))
-    return best, wrap_angle(direction - heads[best])
+    """The head nearest to the field ``direction`` and the robot heading that puts it there
+    (:func:`omni_kicker.heads.choose_head`): with three heads the turn is at most 60 deg, with
+    one up to 180 deg (chapter 6)."""
+    choice = choose_head(heading, direction, heads)
+    return choice.head, choice.heading
 
 
 class Behaviour:
@@ -317,8 +317,10 @@ class Pass(_KickBehaviour):
         if mate is None:
             return view.pose[2]
         d = _dist(mate, view.pose)
-        # rolling deceleration 0.3 m/s^2, arrive at about 1.5 m/s; 8 m/s at power 1
-        self.power = min(1.0, math.sqrt(1.5**2 + 2 * 0.3 * d) / 8.0)
+        try:  # arrive at 1.5 m/s after the carpet's rolling deceleration
+            self.power = pass_power(d, 1.5)
+        except ValueError:
+            self.power = 1.0  # farther than a pass reaches: the hardest kick there is
         return _angle(view.pose, mate)
 
     def step(self, view: View) -> tuple[Result, Action]:

@@ -34,8 +34,8 @@ from omni_runtime.convert import quaternion_to_yaw
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, parse_robot_namespace
 from omni_runtime.node import OmniNode, all_finite
-from omni_runtime.params import Param
-from role_engine.behaviours import HEADS_ONE, HEADS_THREE, Kick, Motion, Result, View
+from omni_runtime.params import Param, ParameterError
+from role_engine.behaviours import Kick, Motion, Result, View
 from role_engine.engine import ROLE_NAMES, RoleEngine, RoleParams
 
 __all__ = ["RoleEngineNode", "motion_goal_msg"]
@@ -73,7 +73,7 @@ class RoleEngineNode(OmniNode):
     """Role -> behaviours -> motion goals and kicks (see module docstring)."""
 
     PARAMS = (
-        Param("heads", 3, "kicker heads the behaviours may use (1: the front only)",
+        Param("heads", 3, "kicker heads the behaviours may use: 3, or 1 (the front only)",
               min=1, max=3),
         Param("replan_distance", 0.25, "a new motion goal only when its target moved this far, m",
               min=0.0, max=5.0),
@@ -84,6 +84,9 @@ class RoleEngineNode(OmniNode):
 
     def __init__(self, name: str = "role_engine", **kw: Any) -> None:
         super().__init__(name, **kw)
+        if self.params["heads"] == 2:
+            raise ParameterError(f"{self.get_fully_qualified_name()}: parameter 'heads': value 2 "
+                                 "is not allowed; allowed: 1 or 3")
         self.team, self.robot = parse_robot_namespace(self.get_namespace())
         self.engine = RoleEngine()
         self.field = FieldGeometry()
@@ -165,7 +168,7 @@ class RoleEngineNode(OmniNode):
                        if r.active and r.name != self.robot},
             opponents=tuple((o.position.x, o.position.y) for o in msg.opponents),
             motion_reached=self._reached, kicks=k.kicks if k is not None else 0,
-            heads=HEADS_THREE if self.params["heads"] == 3 else HEADS_ONE)
+            heads=self.params["heads"])
         action = self.engine.tick(view)
         if action.motion is not None and self._changed(action.motion):
             self._goal_id += 1

@@ -8,6 +8,9 @@
   <license>Apache-2.0</license>
 
   <!-- still empty: dependencies implied by its role (roles in, motion goals and kicks out) -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>omni_control</exec_depend>
+  <exec_depend>omni_kicker</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
   <exec_depend>omni_kinematics</exec_depend>
   <exec_depend>rclpy</exec_depend>

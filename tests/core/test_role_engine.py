@@ -28,7 +28,7 @@ def test_nearest_head_turns_at_most_60_deg_with_three_heads_180_with_one() -> No
         direction = math.radians(k) - math.pi
         for heading in (0.0, 1.0, -2.5):
             head, need = head_towards(heading, direction, HEADS_THREE)
-            assert abs(wrap_angle(need + HEADS_THREE[head] - direction)) < 1e-9
+            assert abs(wrap_angle(need + head * 2 * math.pi / 3 - direction)) < 1e-9
             worst3 = max(worst3, abs(wrap_angle(need - heading)))
             _, need1 = head_towards(heading, direction, HEADS_ONE)
             worst1 = max(worst1, abs(wrap_angle(need1 - heading)))
