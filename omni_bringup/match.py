@@ -33,12 +33,6 @@ import numpy as np
 
 __all__ = ["main"]
 
-CALIBRATED_GAINS = {  # what omni-calibrate finds for the default robot (see README)
-    "position.kp": 111.17, "position.ki": 0.1067, "position.kd": 25.51,
-    "heading.kp": 20.61, "heading.kd": 2.413,
-}
-
-
 @dataclass
 class Task:
     """One robot's experiment: namespace, start pose, goal, reference path, chapter figure."""
@@ -111,30 +105,22 @@ def _sim_time(truth: list[Any]) -> float:
 
 def _specs(plant: str, tasks: Sequence[Task], seed: int) -> list[Any]:
     """Node specs of one plant: the bridge in group "sim", each robot's stack in its own group."""
+    from omni_bringup.stack import robot_stack, sim_spec
     from omni_runtime.process import NodeSpec
 
-    bridge = {"robots": [t.ns for t in tasks], "poses": [v for t in tasks for v in t.start],
-              "seed": seed, "lockstep_timeout": 2.0}
+    names, poses = [t.ns for t in tasks], [t.start for t in tasks]
     if plant == "model":
         specs = [NodeSpec("sim_bridge.model_node:ModelBridgeNode", "model_bridge", "", {
-            **bridge, "pose_noise_xy": 0.01, "pose_noise_theta": 0.01}, group="sim")]
+            "robots": names, "poses": [v for p in poses for v in p], "seed": seed,
+            "lockstep_timeout": 2.0, "pose_noise_xy": 0.01, "pose_noise_theta": 0.01},
+            group="sim")]
     else:
-        specs = [NodeSpec("sim_bridge.node:SimBridgeNode", "sim", "", {
-            **bridge, "referee": False, "ball": [-3.6, -3.6], "markers_rate": 0.0}, group="sim")]
+        specs = [sim_spec(names, poses, seed, referee=False, ball=[-3.6, -3.6],
+                          markers_rate=0.0, lockstep_timeout=2.0)]
     for t in tasks:
-        control = dict(CALIBRATED_GAINS)
-        if t.experiment == "rotation":  # the chapter's experiment is a step, not a profile
-            control["limits.alpha_max"] = 500.0
-        specs.append(NodeSpec("omni_kinematics.node:OdometryNode", "odometry", t.ns,
-                              {"publish_tf": False}, group=t.ns))
-        specs.append(NodeSpec("omni_control.node:ControlNode", "control", t.ns, control,
-                              group=t.ns))
-        if plant == "sim":
-            x, y, th = t.start
-            specs.append(NodeSpec("omni_vision.node:VisionNode", "vision", t.ns, group=t.ns))
-            specs.append(NodeSpec("omni_localization.node:LocalizationNode", "localization",
-                                  t.ns, {"initial.x": x, "initial.y": y, "initial.theta": th,
-                                         "publish_tf": False}, group=t.ns))
+        # the chapter's rotation experiment is a step, not a profile
+        control = {"limits.alpha_max": 500.0} if t.experiment == "rotation" else None
+        specs += robot_stack(t.ns, t.start, vision=plant == "sim", control=control)
     return specs
 
 

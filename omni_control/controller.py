@@ -37,12 +37,14 @@ Time: ``dt`` is the difference of the times given to :meth:`OmniController.step`
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
 from omni_control.goals import Goal, Pose, Reference
+from omni_control.goals import _PolylineGoal as PolylineGoal
 from omni_control.pid import PID, HeadingPD
 from omni_kinematics.geometry import RobotParams, drive_directions, wrap_angle
 from omni_runtime.config import check_fields, check_range
@@ -162,6 +164,7 @@ class OmniController:
         self._pid_y = PID(g.kp_xy, g.ki_xy, g.kd_xy, tau=g.tau_xy, i_limit=p.u_max)
         self._pid_th = HeadingPD(g.kp_theta, g.kd_theta, tau=g.tau_theta, limit=self._w_max)
         self._goal: Goal | None = None
+        self._last_ref: Reference | None = None
         self._t_last: float | None = None
         self._saturated = False
         self._new_goal()
@@ -210,7 +213,25 @@ class OmniController:
         for pid in (self._pid_x, self._pid_y, self._pid_th):
             pid.reset()
         self._t_last = None
+        self._last_ref = None
         self._saturated = False
+
+    def _continued(self, goal: Goal, x: float, y: float) -> Goal:
+        """A path goal that replaces the goal of a moving robot starts at the speed the last
+        reference had along the new path, instead of from rest (else a target updated often,
+        e.g. a keeper following the ball, would never get up to speed)."""
+        ref = self._last_ref
+        if ref is None or not isinstance(goal, PolylineGoal) or goal.v0 > 0.0:
+            return goal
+        points, _ = goal.polyline((x, y, 0.0))
+        (x0, y0), (tx, ty) = points[0], points[1] if len(points) > 1 else points[0]
+        d = math.hypot(tx - x0, ty - y0)
+        if d < 1e-6:
+            return goal
+        along = (ref.vx * (tx - x0) + ref.vy * (ty - y0)) / d
+        if along <= 1e-3:
+            return goal
+        return dataclasses.replace(goal, v0=min(along, goal.limits.v_max))
 
     def step(self, pose: Sequence[float], t: float) -> ControlOutput:
         """Voltages for the field-frame ``pose`` ``(x, y, theta)`` measured at time ``t`` (s)."""
@@ -224,6 +245,7 @@ class OmniController:
         th = wrap_angle(th)  # keeps every heading difference below bounded
         if self._origin is None:
             self._origin = (x, y, th)
+            goal = self._goal = self._continued(goal, x, y)
             self._t0 = t
             self._t_end = goal.duration(self._origin)
             if math.isfinite(self._t_end):
@@ -256,6 +278,7 @@ class OmniController:
             return ControlOutput(_ZERO, Status.FAULT, ref, "non-finite voltage; PIDs reset")
         self._saturated = s < 1.0
         self._t_last = t
+        self._last_ref = ref
         return ControlOutput(u, self._status(x, y, th, t, u), ref)
 
     def _status(self, x: float, y: float, th: float, t: float, u: tuple[float, ...]) -> Status:

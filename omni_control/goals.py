@@ -170,9 +170,28 @@ class Heading:
         return cls(HeadingMode.CONSTANT_RATE, rate)
 
 
-def trapezoid_duration(distance: float, v_max: float, a_max: float) -> float:
-    """Duration (s) of the rest-to-rest trapezoidal (or triangular) profile over ``distance``."""
+def trapezoid_duration(distance: float, v_max: float, a_max: float, v0: float = 0.0) -> float:
+    """Duration (s) of the trapezoidal (or triangular) profile over ``distance`` that starts at
+    speed ``v0`` (default: at rest) and ends at rest."""
+    if v0 > 0.0 and math.isfinite(a_max):
+        return _profile_from(distance, v_max, a_max, v0)[3]
     return _profile(distance, v_max, a_max)[2]
+
+
+def _profile_from(d: float, v: float, a: float, v0: float) -> tuple[float, float, float, float]:
+    """(start speed, peak speed, acceleration time, total time) of the profile that starts at
+    ``v0`` (clipped to ``v``). When the profile cannot stop within ``d`` at ``a`` it brakes
+    harder, uniformly (``a_used = v0^2 / 2d``); that case has zero acceleration time and a
+    negative peak marker, see :func:`trapezoid`."""
+    v0 = min(v0, v)
+    if d <= 0.0:
+        return v0, 0.0, 0.0, 0.0
+    if v0 * v0 >= 2.0 * a * d:  # must brake all the way
+        return v0, -1.0, 0.0, 2.0 * d / v0
+    vp = min(v, math.sqrt(a * d + 0.5 * v0 * v0))
+    t1 = (vp - v0) / a
+    cruise = d - (vp * vp - v0 * v0) / (2.0 * a) - vp * vp / (2.0 * a)
+    return v0, vp, t1, t1 + max(0.0, cruise) / vp + vp / a
 
 
 def _profile(d: float, v: float, a: float) -> tuple[float, float, float]:
@@ -186,11 +205,29 @@ def _profile(d: float, v: float, a: float) -> tuple[float, float, float]:
     return vp, ta, 2.0 * ta + (d - vp * ta) / vp
 
 
-def trapezoid(distance: float, v_max: float, a_max: float, t: float) -> tuple[float, float]:
-    """Distance covered and speed at time ``t`` on the rest-to-rest profile over ``distance``.
+def trapezoid(distance: float, v_max: float, a_max: float, t: float,
+              v0: float = 0.0) -> tuple[float, float]:
+    """Distance covered and speed at time ``t`` on the profile over ``distance`` that starts at
+    speed ``v0`` (default: at rest; a goal replacing a moving one continues at its speed) and
+    ends at rest.
 
     Infinite ``a_max`` and ``v_max`` give a step; infinite ``a_max`` alone a constant speed.
     """
+    if v0 > 0.0 and math.isfinite(a_max):
+        v0, vp, t1, total = _profile_from(distance, v_max, a_max, v0)
+        if t >= total:
+            return distance, 0.0
+        if t <= 0.0:
+            return 0.0, v0
+        if vp < 0.0:  # braking from v0 to rest over the distance
+            brake = v0 / total
+            return v0 * t - 0.5 * brake * t * t, v0 - brake * t
+        if t < t1:
+            return v0 * t + 0.5 * a_max * t * t, v0 + a_max * t
+        rest = total - t
+        if rest < vp / a_max:
+            return distance - 0.5 * a_max * rest * rest, a_max * rest
+        return v0 * t1 + 0.5 * a_max * t1 * t1 + vp * (t - t1), vp
     vp, ta, total = _profile(distance, v_max, a_max)
     if t >= total:
         return distance, 0.0
@@ -290,17 +327,28 @@ def _polyline(points: Sequence[Point]) -> _Polyline:
 
 @dataclass(frozen=True, kw_only=True)
 class _PolylineGoal(Goal):
-    """Straight segments, one rest-to-rest trapezoidal profile along the whole length."""
+    """Straight segments, one trapezoidal profile along the whole length, from ``v0`` to rest.
+
+    ``v0`` (m/s, along the path) is the speed a goal starts with when it replaces the goal of a
+    moving robot (set by the controller); 0 for a robot at rest.
+    """
+
+    v0: float = 0.0
 
     def _points(self, origin: Pose) -> _Polyline:
         raise NotImplementedError
+
+    def polyline(self, origin: Pose) -> _Polyline:
+        """The path's points (from ``origin`` where the goal starts there) and cumulative
+        lengths, m."""
+        return self._points(origin)
 
     def _motion(self, t: float, origin: Pose) -> _Motion:
         pts, cum = self._points(origin)
         total = cum[-1]
         if total <= 0.0:
             return pts[0][0], pts[0][1], 0.0, 0.0, origin[2], 0.0
-        s, v = trapezoid(total, self.limits.v_max, self.limits.a_max, t)
+        s, v = trapezoid(total, self.limits.v_max, self.limits.a_max, t, self.v0)
         i = min(bisect.bisect_right(cum, s) - 1, len(pts) - 2)
         (x0, y0), (x1, y1) = pts[i], pts[i + 1]
         seg = cum[i + 1] - cum[i]
@@ -310,7 +358,7 @@ class _PolylineGoal(Goal):
 
     def _motion_duration(self, origin: Pose) -> float:
         return trapezoid_duration(self._points(origin)[1][-1], self.limits.v_max,
-                                  self.limits.a_max)
+                                  self.limits.a_max, self.v0)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -503,3 +503,42 @@ def test_goals_refuse_bad_values() -> None:
         VelocityGoal(velocity=(1.0, 0.0), frame=Frame.BODY, heading=Heading.face(0.0, 0.0))
     with pytest.raises(ValueError, match="FACE_POINT"):
         Heading(point=(1.0, 1.0))
+
+
+def test_profile_from_a_moving_start_is_continuous_and_ends_at_rest() -> None:
+    d, vmax, a = 2.0, 1.5, 2.0
+    for v0 in (0.5, 1.5, 3.0):  # 3.0 is clipped to v_max
+        total = trapezoid_duration(d, vmax, a, v0)
+        s0, w0 = trapezoid(d, vmax, a, 0.0, v0)
+        assert s0 == 0.0 and w0 == pytest.approx(min(v0, vmax))
+        ts = [total * k / 400 for k in range(401)]
+        prof = [trapezoid(d, vmax, a, t, v0) for t in ts]
+        assert prof[-1] == (d, 0.0)
+        for (s1, u1), (s2, u2), t1, t2 in zip(prof, prof[1:], ts, ts[1:], strict=False):
+            assert s2 >= s1 - 1e-12 and u1 <= vmax + 1e-9
+            assert abs(u2 - u1) <= a * (t2 - t1) + 1e-9  # no speed jump
+            # s is the integral of the speed (trapezoid rule; exact but at the phase corners)
+            assert abs((s2 - s1) - 0.5 * (u1 + u2) * (t2 - t1)) < a * (t2 - t1) ** 2
+    # too fast to stop at a_max: brakes harder, uniformly, and still stops on the point
+    s, v = trapezoid(0.1, 1.5, 2.0, trapezoid_duration(0.1, 1.5, 2.0, 1.5), 1.5)
+    assert (s, v) == (0.1, 0.0)
+    # from rest the profile is the rest-to-rest one
+    assert trapezoid(1.0, 1.0, 2.0, 0.5, 0.0) == trapezoid(1.0, 1.0, 2.0, 0.5)
+
+
+def test_a_goal_replacing_a_moving_one_continues_at_speed() -> None:
+    params = RobotParams()
+    c = OmniController(params, ControlGains.tuned(params))
+    plant = OmniDynamics(params)
+    c.set_goal(PointGoal(target=(5.0, 0.0)))
+    t = 0.0
+    for _ in range(100):  # 1 s: at speed
+        out = c.step((plant.x, plant.y, plant.theta), t)
+        plant.step(out.u, 0.01)
+        t += 0.01
+    speed = math.hypot(plant.vx, plant.vy)
+    assert speed > 1.0
+    c.set_goal(PointGoal(target=(5.0, 0.5)))  # the target moved a little
+    out = c.step((plant.x, plant.y, plant.theta), t)
+    assert out.reference is not None
+    assert math.hypot(out.reference.vx, out.reference.vy) > 0.8 * speed  # not from rest

@@ -14,6 +14,7 @@ from pathlib import Path
 import yaml
 from omni_msgs.msg import GroundTruth, MotionGoal, MotionStatus, Waypoint
 
+from omni_bringup.stack import CALIBRATED_GAINS
 from omni_control.node import ControlNode
 from omni_kinematics.geometry import RobotParams
 from omni_runtime import qos
@@ -22,15 +23,13 @@ from sim_bridge.model_node import ModelBridgeNode
 
 ROOT = Path(__file__).resolve().parents[2]
 NS = "/cyan/r1"
-CALIBRATED = {"position.kp": 111.0, "position.ki": 0.1, "position.kd": 25.5,
-              "heading.kp": 20.6, "heading.kd": 2.4}
 
 
 def test_one_metre_line_in_lockstep(ros: RosHarness) -> None:
     bridge = ros.add_node(ModelBridgeNode, "model_bridge", parameter_overrides={
         "robots": [NS], "poses": [-0.5, 0.0, 0.0], "pose_noise_xy": 0.01,
         "pose_noise_theta": 0.01, "seed": 3})
-    ros.add_node(ControlNode, "control", namespace=NS, parameter_overrides=CALIBRATED)
+    ros.add_node(ControlNode, "control", namespace=NS, parameter_overrides=CALIBRATED_GAINS)
     truth = ros.subscribe(GroundTruth, "/sim/ground_truth", qos.SENSOR)
     status = ros.subscribe(MotionStatus, f"{NS}/motion_status", qos.STATE)
     goal = ros.publisher(MotionGoal, f"{NS}/motion_goal", qos.LATCHED)

@@ -1,0 +1,66 @@
+"""The node stacks of omni-soccer as node specs: one robot's, one team's, the simulator's.
+
+Used by the match runner, scenario tests and plans, so that every caller runs the same nodes
+with the same parameters. Grouping into processes is the launcher's business (``group`` is the
+per-robot default: a robot's nodes together, a team's central nodes together, the simulator
+alone).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from omni_runtime.process import NodeSpec
+
+__all__ = ["CALIBRATED_GAINS", "robot_stack", "sim_spec", "team_stack"]
+
+#: What ``omni-calibrate`` finds for the default robot (README, issue 3's note).
+CALIBRATED_GAINS: dict[str, Any] = {
+    "position.kp": 111.17, "position.ki": 0.1067, "position.kd": 25.51,
+    "heading.kp": 20.61, "heading.kd": 2.413,
+}
+
+
+def robot_stack(ns: str, start: tuple[float, float, float], *, vision: bool = True,
+                control: dict[str, Any] | None = None, play: bool = False,
+                heads: int = 3) -> list[NodeSpec]:
+    """One robot's nodes under ``ns``: [vision, localization,] odometry, control [, kicker,
+    role engine]. Without ``vision`` the pose comes from elsewhere (a bridge's ``pose``)."""
+    specs = [NodeSpec("omni_kinematics.node:OdometryNode", "odometry", ns,
+                      {"publish_tf": False}, group=ns),
+             NodeSpec("omni_control.node:ControlNode", "control", ns,
+                      {**CALIBRATED_GAINS, **(control or {})}, group=ns)]
+    if vision:
+        x, y, th = start
+        specs += [NodeSpec("omni_vision.node:VisionNode", "vision", ns, group=ns),
+                  NodeSpec("omni_localization.node:LocalizationNode", "localization", ns,
+                           {"initial.x": x, "initial.y": y, "initial.theta": th,
+                            "publish_tf": False}, group=ns)]
+    if play:
+        specs += [NodeSpec("omni_kicker.node:KickerNode", "kicker", ns, {"heads": heads},
+                           group=ns),
+                  NodeSpec("role_engine.node:RoleEngineNode", "role_engine", ns,
+                           {"heads": heads}, group=ns)]
+    return specs
+
+
+def team_stack(team: str, robots: Sequence[str], *, ai: bool = True,
+               table: str = "full") -> list[NodeSpec]:
+    """A team's central nodes under ``/<team>``: world model [and AI Core]."""
+    ns = f"/{team}"
+    specs = [NodeSpec("world_model.node:WorldModelNode", "world_model", ns,
+                      {"robots": list(robots)}, group=f"{team}/central")]
+    if ai:
+        specs.append(NodeSpec("ai_core.node:AiCoreNode", "ai_core", ns,
+                              {"robots": list(robots), "table": table},
+                              group=f"{team}/central"))
+    return specs
+
+
+def sim_spec(robots: Sequence[str], poses: Sequence[tuple[float, float, float]], seed: int,
+             **params: Any) -> NodeSpec:
+    """The pybullet bridge for ``robots`` (namespaces) at ``poses``."""
+    return NodeSpec("sim_bridge.node:SimBridgeNode", "sim", "", {
+        "robots": list(robots), "poses": [float(v) for p in poses for v in p], "seed": seed,
+        **params}, group="sim")
