@@ -27,6 +27,7 @@ from typing import Any
 from omni_kicker.heads import choose_head, pass_power
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime.field import FieldGeometry
+from role_engine.trajectory import Obstacle
 
 __all__ = [
     "HEADS_ONE",
@@ -195,7 +196,9 @@ class GoToPosition(Behaviour):
         near = _dist(self.target, (x, y)) < self.tolerance
         points: tuple[Point, ...] = (self.target,)
         if self.planner is not None and not near:
-            plan = self.planner.replan((x, y), self.target, view.opponents)
+            others = [Obstacle(ox, oy) for ox, oy in (*view.opponents,
+                                                      *view.teammates.values())]
+            plan = self.planner.replan((x, y), self.target, others)
             points = tuple(plan.waypoints[1:]) or (self.target,)
         motion = Motion("path" if len(points) > 1 else "point", points, heading=self.heading,
                         face=self.face, max_speed=self.max_speed, tolerance=self.tolerance)

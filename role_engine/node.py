@@ -28,6 +28,7 @@ from omni_msgs.msg import (
     Waypoint,
 )
 
+from omni_control.goals import Limits
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw
@@ -37,6 +38,7 @@ from omni_runtime.node import OmniNode, all_finite
 from omni_runtime.params import Param, ParameterError
 from role_engine.behaviours import Kick, Motion, Result, View
 from role_engine.engine import ROLE_NAMES, RoleEngine, RoleParams
+from role_engine.trajectory import Box, Planner
 
 __all__ = ["RoleEngineNode", "motion_goal_msg"]
 
@@ -88,7 +90,8 @@ class RoleEngineNode(OmniNode):
             raise ParameterError(f"{self.get_fully_qualified_name()}: parameter 'heads': value 2 "
                                  "is not allowed; allowed: 1 or 3")
         self.team, self.robot = parse_robot_namespace(self.get_namespace())
-        self.engine = RoleEngine()
+        self.engine = RoleEngine(planner=Planner(Limits(v_max=1.5, a_max=2.0),
+                                                 Box.field(FieldGeometry(), 0.5)))
         self.field = FieldGeometry()
         self._pose: tuple[float, float, float] | None = None
         self._kicker: KickerState | None = None

@@ -175,3 +175,25 @@ def test_supporter_receives_a_fast_ball() -> None:
     assert engine.behaviour_name == "Receive"
     (x, y), = action.motion.waypoints  # type: ignore[union-attr]
     assert abs(y - 1.0) < 1e-9 and abs(x - 2.0) < 1e-9  # already on the ball's line
+
+
+def test_go_to_position_takes_the_planners_path_around_a_robot_in_the_way() -> None:
+    from omni_control.goals import Limits
+    from role_engine.behaviours import GoToPosition
+    from role_engine.trajectory import Box, Planner
+
+    planner = Planner(Limits(v_max=1.5, a_max=2.0), Box.field(FIELD, 0.5))
+    go = GoToPosition((3.0, 0.0), planner=planner)
+    view = View(t=0.0, pose=(-3.0, 0.0, 0.0), field=FIELD, attack_sign=1.0,
+                opponents=((0.0, 0.0),))
+    result, action = go.tick(view)
+    assert result is Result.RUNNING and action.motion is not None
+    points = action.motion.waypoints
+    assert action.motion.kind == "path" and len(points) >= 2 and points[-1] == (3.0, 0.0)
+    # every segment keeps a robot's diameter from the obstacle at the origin
+    start = (-3.0, 0.0)
+    for a, b in zip((start, *points), points, strict=False):
+        ax, ay, bx, by = *a, *b
+        t = max(0.0, min(1.0, -(ax * (bx - ax) + ay * (by - ay)) /
+                         ((bx - ax) ** 2 + (by - ay) ** 2)))
+        assert math.hypot(ax + t * (bx - ax), ay + t * (by - ay)) >= 0.5
