@@ -213,8 +213,89 @@ def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wa
             "real_time_factor": sim / wall if wall > 0 else 0.0, "robots": rows}
 
 
+def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: float,
+         opponent: str) -> dict[str, Any]:
+    """A 4v4 game: both teams' full stacks (cyan full, magenta ``opponent`` table) for
+    ``duration`` s of sim time, refereed; returns score and the referee's command log."""
+    import rclpy
+    from omni_msgs.msg import RefereeCommand, RefereeState
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from omni_bringup.launcher import Supervisor, group_nodes
+    from omni_bringup.stack import robot_stack, sim_spec, team_stack
+    from omni_runtime import qos
+    from omni_runtime.executor import LeanExecutor
+    from sim_bridge.world import default_robots
+
+    lineup = default_robots()
+    names = [f"/{s.key}" for s in lineup]
+    specs = [sim_spec(names, [s.pose for s in lineup], seed, half_length=max(duration, 1.0),
+                      markers_rate=0.0, lockstep_timeout=2.0)]
+    for ns, spec in zip(names, lineup, strict=True):
+        specs += robot_stack(ns, spec.pose, play=True)
+    specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table="full")
+    specs += team_stack("magenta", ["r1", "r2", "r3", "r4"], table=opponent)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    os.environ.update(env)
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    observer = Node("match_observer", context=context)
+    executor = LeanExecutor(context=context)
+    executor.add_node(observer)
+    states: list[Any] = []
+    commands: list[Any] = []
+    observer.create_subscription(RefereeState, "/referee/state", states.append, qos.LATCHED)
+    observer.create_subscription(RefereeCommand, "/referee/command", commands.append,
+                                 qos.STREAM)
+    supervisor = Supervisor(group_nodes(specs, grouping), env=env, restart=False,
+                            log=lambda m: None)
+    wall0 = time.monotonic()
+    supervisor.start()
+
+    def sim_now() -> float:
+        return states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9 \
+            if states else 0.0
+
+    try:
+        last = 0.0
+        while (sim_now() < duration and time.monotonic() - wall0 < timeout
+               and supervisor.failed is None):
+            executor.spin_once(timeout_sec=0.05)
+            supervisor.poll()
+            now = time.monotonic()
+            if states and now - last > 5.0:
+                last = now
+                st = states[-1]
+                print(f"  sim {sim_now():6.1f} s | wall {now - wall0:5.1f} s | cyan "
+                      f"{st.score_cyan} : {st.score_magenta} magenta", flush=True)
+    finally:
+        supervisor.stop()
+        observer.destroy_node()
+        context.try_shutdown()
+    if supervisor.failed:
+        raise RuntimeError(supervisor.failed)
+    if not states:
+        raise RuntimeError("no referee state arrived: the simulator did not run")
+    wall = time.monotonic() - wall0
+    names_of = {v: k for k, v in vars(RefereeCommand).items()
+                if k.isupper() and not k.startswith("TEAM_") and isinstance(v, int)}
+    teams = {RefereeCommand.TEAM_CYAN: "cyan", RefereeCommand.TEAM_MAGENTA: "magenta"}
+    log = [(round(c.header.stamp.sec + c.header.stamp.nanosec * 1e-9, 2),
+            names_of.get(c.command, str(c.command)), teams.get(c.team, "")) for c in commands]
+    st = states[-1]
+    return {"sim_seconds": sim_now(), "wall_seconds": wall, "real_time_factor": sim_now() / wall,
+            "score": {"cyan": st.score_cyan, "magenta": st.score_magenta},
+            "opponent": opponent, "grouping": grouping, "referee": log}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="make match", description=(__doc__ or "").split("\n")[0])
+    parser.add_argument("--game", action="store_true",
+                        help="a refereed 4v4 game of both teams' full stacks (issue 6)")
+    parser.add_argument("--duration", type=float, default=30.0, help="game length, sim s")
+    parser.add_argument("--opponent", default="baseline", choices=("full", "conservative",
+                                                                   "baseline"))
     parser.add_argument("--plant", default="sim", choices=("sim", "model"),
                         help="sim: pybullet + vision + localization; model: eq. 15 + noise")
     parser.add_argument("--grouping", default="per-robot",
@@ -227,6 +308,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 0 <= args.domain_id <= 101:
         parser.error("--domain-id must be in 0..101")
+    if args.game:
+        print(f"A {args.duration:.0f} s 4v4 game: cyan (full team) vs magenta "
+              f"({args.opponent}), both teams' whole stacks, lockstep.", flush=True)
+        try:
+            game = play(args.grouping, args.seed, args.domain_id, args.duration, args.timeout,
+                        args.opponent)
+        except RuntimeError as err:
+            print(f"match failed: {err}", file=sys.stderr)
+            return 1
+        if args.json:
+            print(json.dumps(game, indent=2))
+        else:
+            print(f"final score: cyan {game['score']['cyan']} : {game['score']['magenta']} "
+                  f"magenta ({game['sim_seconds']:.1f} s in {game['wall_seconds']:.0f} s wall, "
+                  f"{game['real_time_factor']:.2f}x real time)")
+            for t, name, team in game["referee"]:
+                print(f"  {t:7.2f} s  {name} {team}")
+        return 0
     stack = ("the pybullet simulator with 8 omni-cameras; per robot vision, odometry, "
              "localization\nand control" if args.plant == "sim" else
              "the eq. 15 model bridge with the chapter's feedback noise; per robot odometry\n"
