@@ -214,11 +214,13 @@ def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wa
 
 
 def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: float,
-         opponent: str) -> dict[str, Any]:
+         opponent: str, heads: int = 3) -> dict[str, Any]:
     """A 4v4 game: both teams' full stacks (cyan full, magenta ``opponent`` table) for
-    ``duration`` s of sim time, refereed; returns score and the referee's command log."""
+    ``duration`` s of sim time, refereed; returns score, the referee's command log and each
+    robot's complete rotations per minute (chapter 6, Fig. 14b) from the ground truth.
+    ``heads``: kicker heads the robots' behaviours use (3, or 1 for the comparison)."""
     import rclpy
-    from omni_msgs.msg import RefereeCommand, RefereeState
+    from omni_msgs.msg import GroundTruth, RefereeCommand, RefereeState
     from rclpy.context import Context
     from rclpy.node import Node
 
@@ -233,7 +235,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     specs = [sim_spec(names, [s.pose for s in lineup], seed, half_length=max(duration, 1.0),
                       markers_rate=0.0, lockstep_timeout=2.0)]
     for ns, spec in zip(names, lineup, strict=True):
-        specs += robot_stack(ns, spec.pose, play=True)
+        specs += robot_stack(ns, spec.pose, play=True, heads=heads)
     specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table="full")
     specs += team_stack("magenta", ["r1", "r2", "r3", "r4"], table=opponent)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -248,6 +250,18 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     observer.create_subscription(RefereeState, "/referee/state", states.append, qos.LATCHED)
     observer.create_subscription(RefereeCommand, "/referee/command", commands.append,
                                  qos.STREAM)
+    turned: dict[str, float] = {}
+    last_theta: dict[str, float] = {}
+
+    def on_truth(msg: Any) -> None:  # complete rotations: the heading's total variation
+        for r in msg.robots:
+            key = f"{r.team}/{r.robot}"
+            if key in last_theta:
+                d = math.remainder(r.theta - last_theta[key], 2.0 * math.pi)
+                turned[key] = turned.get(key, 0.0) + abs(d)
+            last_theta[key] = r.theta
+
+    observer.create_subscription(GroundTruth, "/sim/ground_truth", on_truth, qos.STREAM)
     supervisor = Supervisor(group_nodes(specs, grouping), env=env, restart=False,
                             log=lambda m: None)
     wall0 = time.monotonic()
@@ -284,9 +298,12 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     log = [(round(c.header.stamp.sec + c.header.stamp.nanosec * 1e-9, 2),
             names_of.get(c.command, str(c.command)), teams.get(c.team, "")) for c in commands]
     st = states[-1]
+    minutes = max(sim_now(), 1e-9) / 60.0
+    rpm = {k: v / (2.0 * math.pi) / minutes for k, v in sorted(turned.items())}
     return {"sim_seconds": sim_now(), "wall_seconds": wall, "real_time_factor": sim_now() / wall,
             "score": {"cyan": st.score_cyan, "magenta": st.score_magenta},
-            "opponent": opponent, "grouping": grouping, "referee": log}
+            "opponent": opponent, "grouping": grouping, "heads": heads,
+            "rotations_per_minute": rpm, "referee": log}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
