@@ -1,11 +1,16 @@
 """``make match``: the largest end-to-end piece of omni-soccer that exists, until omni-match does.
 
-omni-match (issue 7) needs the team AI (issue 6) too. Until it lands this runs what exists, and
-says so: eight robots (4 cyan, 4 magenta), each its own process, over Fast DDS in lockstep,
-through the launcher in the chosen grouping, every robot running one of the chapter's section 8
-experiments: the 1 m line, the pure rotation, the sinusoid A near the centre and the sinusoids B
-and C near the field's edges. At the end it prints the tracking figures, measured on the ground
-truth, beside the chapter's. Two plants:
+omni-match (issue 7: recording, report, replay, parallel matches) is not built yet. Until then
+this runs what exists, and says so. By default a refereed 4v4 game: the pybullet simulator with
+eight omni-cameras, and for every robot, in its own process, vision, odometry, localization,
+control, kicker and Role Engine, and for each team its world model and AI Core (cyan the full
+role table, magenta the baseline opponent), in lockstep over Fast DDS; it prints the score, the
+referee's commands and each robot's rotations per minute.
+
+``--section8`` runs instead the chapter's section 8 experiments, one per robot, each its own
+process: the 1 m line, the pure rotation, the sinusoid A near the centre and the sinusoids B and
+C near the field's edges, and prints the tracking figures, measured on the ground truth, beside
+the chapter's. Two plants:
 
 * ``sim`` (default): the pybullet simulator with eight omni-cameras; each robot runs the whole
   robot stack: vision -> observations, odometry, localization (arcs, flags, EKF fusion) -> pose,
@@ -14,7 +19,8 @@ truth, beside the chapter's. Two plants:
 * ``model``: the dynamics model (eq. 15) with the chapter's noise model on a perfect pose
   (Fig. 6, eq. 42-43): odometry and control only.
 
-    python -m omni_bringup.match [--plant sim|model] [--grouping per-robot] [--seed 1] [--json]
+    python -m omni_bringup.match [--duration 60] [--opponent baseline] [--seed 1] [--json]
+    python -m omni_bringup.match --section8 [--plant sim|model] [--grouping per-robot]
 """
 
 from __future__ import annotations
@@ -308,9 +314,9 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="make match", description=(__doc__ or "").split("\n")[0])
-    parser.add_argument("--game", action="store_true",
-                        help="a refereed 4v4 game of both teams' full stacks (issue 6)")
-    parser.add_argument("--duration", type=float, default=30.0, help="game length, sim s")
+    parser.add_argument("--section8", action="store_true",
+                        help="instead of the game: the chapter's section 8 experiments")
+    parser.add_argument("--duration", type=float, default=60.0, help="game length, sim s")
     parser.add_argument("--opponent", default="baseline", choices=("full", "conservative",
                                                                    "baseline"))
     parser.add_argument("--plant", default="sim", choices=("sim", "model"),
@@ -319,15 +325,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                         choices=("per-robot", "per-node", "single"))
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--domain-id", type=int, default=90)
-    parser.add_argument("--timeout", type=float, default=300.0, help="wall seconds at most")
+    parser.add_argument("--timeout", type=float, default=None,
+                        help="wall seconds at most (default: 10 x the game, 300 for section 8)")
     parser.add_argument("--sim-seconds", type=float, default=30.0, help="sim seconds at most")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if not 0 <= args.domain_id <= 101:
         parser.error("--domain-id must be in 0..101")
-    if args.game:
-        print(f"A {args.duration:.0f} s 4v4 game: cyan (full team) vs magenta "
-              f"({args.opponent}), both teams' whole stacks, lockstep.", flush=True)
+    if args.timeout is None:
+        args.timeout = 300.0 if args.section8 else 10.0 * args.duration + 60.0
+    if not args.section8:
+        print("omni-match (issue 7: recording, report, replay) is not built yet. Running the "
+              f"largest end-to-end piece that exists:\na {args.duration:.0f} s 4v4 game, cyan "
+              f"(full team) vs magenta ({args.opponent}), both teams' whole stacks, lockstep.",
+              flush=True)
         try:
             game = play(args.grouping, args.seed, args.domain_id, args.duration, args.timeout,
                         args.opponent)
@@ -340,16 +351,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"final score: cyan {game['score']['cyan']} : {game['score']['magenta']} "
                   f"magenta ({game['sim_seconds']:.1f} s in {game['wall_seconds']:.0f} s wall, "
                   f"{game['real_time_factor']:.2f}x real time)")
+            print("referee:")
             for t, name, team in game["referee"]:
                 print(f"  {t:7.2f} s  {name} {team}")
+            rpm = game["rotations_per_minute"]
+            print("complete rotations per minute: " + ", ".join(
+                f"{k} {v:.1f}" for k, v in rpm.items()))
         return 0
     stack = ("the pybullet simulator with 8 omni-cameras; per robot vision, odometry, "
              "localization\nand control" if args.plant == "sim" else
              "the eq. 15 model bridge with the chapter's feedback noise; per robot odometry\n"
              "and control")
-    print("omni-match (issue 7) is not built yet: it needs the team AI (issue 6).\n"
-          f"Running the largest end-to-end piece that exists: {stack}, each robot its own "
-          "process,\nin lockstep, doing the chapter's section 8 experiments.", flush=True)
+    print(f"The chapter's section 8 experiments: {stack}, each robot its own process,\nin "
+          "lockstep.", flush=True)
     try:
         summary = run(args.plant, args.grouping, args.seed, args.domain_id, args.timeout,
                       args.sim_seconds)
