@@ -31,7 +31,7 @@ from typing import Any
 import yaml
 
 from omni_bringup.registry import resolve
-from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec
+from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, split_ros_args
 
 __all__ = ["GROUPINGS", "Supervisor", "group_nodes", "load_plan", "main"]
 
@@ -199,11 +199,7 @@ class Supervisor:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args_list = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in args_list:
-        i = args_list.index("--ros-args")
-        args_list, ros_args = args_list[:i], args_list[i + 1:]
+    args_list, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="omni-launch", description=__doc__.split("\n")[0])
     parser.add_argument("plan", type=Path, help="plan file (YAML), see module docs")
     parser.add_argument("--grouping", default="per-robot", choices=GROUPINGS)

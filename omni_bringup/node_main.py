@@ -12,15 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from omni_bringup.registry import NODES, resolve
-from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, run_nodes
+from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, run_nodes, split_ros_args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args_list = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in args_list:
-        i = args_list.index("--ros-args")
-        args_list, ros_args = args_list[:i], args_list[i + 1:]
+    args_list, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="omni-node", description=__doc__.split("\n")[0])
     parser.add_argument("node", nargs="?", help="node short name or module:Class")
     parser.add_argument("--name", help="node name (default: the short name)")

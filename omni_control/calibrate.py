@@ -35,7 +35,7 @@ from omni_runtime.convert import quaternion_to_yaw
 from omni_runtime.executor import LeanExecutor
 from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
 from omni_runtime.params import Param, ParameterError
-from omni_runtime.process import EXIT_BAD_CONFIG
+from omni_runtime.process import EXIT_BAD_CONFIG, split_ros_args
 
 __all__ = ["TopicPlantNode", "main"]
 
@@ -142,11 +142,7 @@ def calibrate(plant: cal.Plant, *, m: float | None, J: float | None, alpha: floa
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args_list = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in args_list:
-        i = args_list.index("--ros-args")
-        args_list, ros_args = args_list[:i], args_list[i + 1:]
+    args_list, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="omni-calibrate",
                                      description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--plant", choices=("model", "topics"), default="model",

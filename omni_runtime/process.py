@@ -22,7 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from omni_runtime.executor import LeanExecutor
 from omni_runtime.params import ParameterError
 
-__all__ = ["EXIT_BAD_CONFIG", "NodeSpec", "load_class", "run_nodes"]
+__all__ = ["EXIT_BAD_CONFIG", "NodeSpec", "load_class", "run_nodes", "split_ros_args"]
 
 EXIT_BAD_CONFIG = 2
 
@@ -36,6 +36,16 @@ class NodeSpec:
     namespace: str = ""
     parameters: dict[str, Any] = field(default_factory=dict)
     group: str = ""
+
+
+def split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str]]:
+    """A command line (default ``sys.argv[1:]``) as (own arguments, arguments after
+    ``--ros-args``)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if "--ros-args" not in args:
+        return args, []
+    i = args.index("--ros-args")
+    return args[:i], args[i + 1:]
 
 
 def load_class(path: str) -> type:
