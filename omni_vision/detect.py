@@ -369,11 +369,20 @@ class VisionDetector:
         return Detections(tuple(goals), tuple(named), tuple(objects))
 
     def flag_distance(self, base_radius: float) -> float | None:
-        """Distance to a flag's base from its base radius: the map, else the mirror model."""
+        """Distance to a flag's base from its base radius: the map, else the mirror model.
+
+        The mirror model's distance is given only where one pixel of radius changes it by less
+        than 15 %: near the horizon a pixel spans metres, and such a distance would place the
+        flag anywhere (localization would refuse it as impossible)."""
         if self.flag_map is not None:
             return self.flag_map(base_radius)
         d = self._ground(base_radius)
-        return None if d is None else d + self.config.field.flag_radius
+        if d is None:
+            return None
+        d_next = self._ground(base_radius + 1.0)
+        if d_next is None or d_next - d > 0.15 * d:
+            return None
+        return d + self.config.field.flag_radius
 
     # ---- helpers -----------------------------------------------------------------------------
     @staticmethod

@@ -491,3 +491,11 @@ def test_detector_refuses_what_it_cannot_read() -> None:
         VisionConfig(max_goal_gap=-1.0)
     with pytest.raises(ValueError, match=r"VisionConfig\.bearing_samples"):
         replace(VisionConfig(), bearing_samples=5)
+
+
+def test_no_flag_distance_where_a_pixel_spans_metres() -> None:
+    """Without a calibrated map the mirror model gives a flag distance only where it resolves
+    one: near the horizon one pixel of radius is metres of ground."""
+    near = DETECTOR.flag_distance(M.ground_distance_to_radius(2.0))
+    assert near is not None and abs(near - (2.0 + F.flag_radius)) < 0.1
+    assert DETECTOR.flag_distance(M.ground_distance_to_radius(15.0)) is None
