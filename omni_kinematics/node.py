@@ -11,7 +11,6 @@ pose is left as it was.
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 from typing import Any
 
 from geometry_msgs.msg import TransformStamped
@@ -25,7 +24,7 @@ from omni_runtime import qos
 from omni_runtime.convert import yaw_to_quaternion
 from omni_runtime.names import base_frame, odom_frame, parse_robot_namespace
 from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
-from omni_runtime.params import Param
+from omni_runtime.params import Param, section_params, section_values
 
 __all__ = ["ROBOT_PARAMS", "OdometryNode", "robot_params_from"]
 
@@ -43,17 +42,12 @@ _ROBOT_LIMITS: dict[str, tuple[float, float, str]] = {
 }
 
 #: ``robot.*`` parameters shared by every node that needs the robot's physics.
-ROBOT_PARAMS: tuple[Param, ...] = tuple(
-    Param(f"robot.{f.name}", float(getattr(RobotParams(), f.name)), _ROBOT_LIMITS[f.name][2],
-          min=_ROBOT_LIMITS[f.name][0], max=_ROBOT_LIMITS[f.name][1])
-    for f in fields(RobotParams)
-)
+ROBOT_PARAMS: tuple[Param, ...] = section_params("robot", RobotParams(), _ROBOT_LIMITS)
 
 
 def robot_params_from(params: dict[str, Any]) -> RobotParams:
     """The :class:`RobotParams` of a node's declared ``robot.*`` parameters."""
-    return RobotParams.from_mapping(
-        {k.removeprefix("robot."): v for k, v in params.items() if k.startswith("robot.")})
+    return RobotParams.from_mapping(section_values("robot", params))
 
 
 class OdometryNode(OmniNode):

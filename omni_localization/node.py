@@ -66,7 +66,7 @@ from omni_runtime.convert import quaternion_to_yaw, yaw_to_quaternion
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, odom_frame, parse_robot_namespace
 from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
-from omni_runtime.params import Param, ParameterError
+from omni_runtime.params import Param, ParameterError, section_params, section_values
 from omni_runtime.schedule import frame_due
 
 __all__ = ["LocalizationNode", "sightings_from_msg"]
@@ -189,8 +189,7 @@ class LocalizationNode(OmniNode):
               "distance, m", min=0.0, max=1.0),
         Param("publish_tf", True, "publish the field -> odom transform on /tf"),
         Param("odom_frame", "", "odom frame id; empty: <team>/<robot>/odom from the namespace"),
-        *(Param(f"field.{k}", float(getattr(FieldGeometry(), k)), d, min=lo, max=hi)
-          for k, (lo, hi, d) in _FIELD_LIMITS.items()),
+        *section_params("field", FieldGeometry(), _FIELD_LIMITS),
     )
 
     def __init__(self, name: str = "localization", **kw: Any) -> None:
@@ -228,7 +227,7 @@ class LocalizationNode(OmniNode):
         """Field, localizer and noise models from the parameters; all or nothing."""
         p = self.params
         try:
-            geometry = FieldGeometry(**{k: p[f"field.{k}"] for k in _FIELD_LIMITS})
+            geometry = FieldGeometry.from_mapping(section_values("field", p))
             localizer = VisionLocalizer(geometry, LocalizerConfig(
                 sigma_bearing=p["sigma_bearing"], sigma_elevation=p["sigma_elevation"],
                 focus_height=p["focus_height"], use_flags=p["flags.use"],

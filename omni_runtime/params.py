@@ -23,7 +23,8 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ["Param", "ParameterError", "check_value", "declare_params"]
+__all__ = ["Param", "ParameterError", "check_value", "declare_params", "section_params",
+           "section_values"]
 
 Value = bool | int | float | str | list[float] | list[int] | list[str] | list[bool]
 
@@ -184,3 +185,18 @@ def declare_params(
     node.add_on_set_parameters_callback(validate)
     node.add_post_set_parameters_callback(remember)
     return values
+
+
+def section_params(prefix: str, defaults: Any,
+                   limits: Mapping[str, tuple[float, float, str]]) -> tuple[Param, ...]:
+    """``<prefix>.<field>`` parameters for the fields of a parameter dataclass named in
+    ``limits`` (field -> (min, max, description)), defaulting to ``defaults``' values."""
+    return tuple(Param(f"{prefix}.{name}", float(getattr(defaults, name)), text, min=lo, max=hi)
+                 for name, (lo, hi, text) in limits.items())
+
+
+def section_values(prefix: str, params: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``<prefix>.*`` values of a node's parameters, without the prefix (for the
+    dataclass's constructor or ``from_mapping``)."""
+    head = f"{prefix}."
+    return {k.removeprefix(head): v for k, v in params.items() if k.startswith(head)}

@@ -30,7 +30,7 @@ from omni_runtime import qos
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import base_frame, parse_robot_namespace
 from omni_runtime.node import OmniNode
-from omni_runtime.params import Param, ParameterError
+from omni_runtime.params import Param, ParameterError, section_params, section_values
 from omni_vision.detect import (
     Detections,
     FlagDistanceMap,
@@ -57,6 +57,12 @@ _COLOUR_PARAMS: tuple[Param, ...] = tuple(
 _GOALS = {"yellow": GoalObservation.YELLOW, "blue": GoalObservation.BLUE}
 _FLAGS = {"FRONT_LEFT": FlagObservation.FRONT_LEFT, "FRONT_RIGHT": FlagObservation.FRONT_RIGHT,
           "BACK_LEFT": FlagObservation.BACK_LEFT, "BACK_RIGHT": FlagObservation.BACK_RIGHT}
+_FIELD_LIMITS: dict[str, tuple[float, float, str]] = {
+    "post_radius": (0.001, 0.5, "goal post radius, m"),
+    "flag_radius": (0.001, 0.5, "corner flag radius, m"),
+    "ball_radius": (0.01, 0.5, "ball radius, m"),
+    "goal_height": (0.1, 5.0, "goal height, m"),
+}
 _ENDS = {"blue": FlagObservation.END_BLUE, "yellow": FlagObservation.END_YELLOW}
 _KINDS = {"ball": ObjectObservation.BALL, "robot_cyan": ObjectObservation.ROBOT_CYAN,
           "robot_magenta": ObjectObservation.ROBOT_MAGENTA,
@@ -74,10 +80,7 @@ def detector_from_params(p: dict[str, Any]) -> VisionDetector:
                          max_elevation=p["mirror.max_elevation"], **derived)
     thresholds = ColourThresholds.from_mapping(
         {k.removeprefix("colour."): v for k, v in p.items() if k.startswith("colour.")})
-    geometry = FieldGeometry(post_radius=p["field.post_radius"],
-                             flag_radius=p["field.flag_radius"],
-                             ball_radius=p["field.ball_radius"],
-                             goal_height=p["field.goal_height"])
+    geometry = FieldGeometry.from_mapping(section_values("field", p))
     config = VisionConfig(thresholds=thresholds, field=geometry,
                           bearing_samples=p["polar.bearing_samples"],
                           min_goal_area=p["goal.min_area"], max_goal_gap=p["goal.max_gap"],
@@ -158,12 +161,7 @@ class VisionNode(OmniNode):
         Param("polar.bearing_samples", _CONFIG.bearing_samples,
               "rows of the polar grid (bearing resolution 360 deg / rows)", min=90, max=4096),
         *_COLOUR_PARAMS,
-        Param("field.post_radius", _FIELD.post_radius, "goal post radius, m", min=0.001,
-              max=0.5),
-        Param("field.flag_radius", _FIELD.flag_radius, "corner flag radius, m", min=0.001,
-              max=0.5),
-        Param("field.ball_radius", _FIELD.ball_radius, "ball radius, m", min=0.01, max=0.5),
-        Param("field.goal_height", _FIELD.goal_height, "goal height, m", min=0.1, max=5.0),
+        *section_params("field", _FIELD, _FIELD_LIMITS),
         Param("goal.min_area", _CONFIG.min_goal_area, "polar samples a goal needs", min=1,
               max=100000),
         Param("goal.max_gap", _CONFIG.max_goal_gap, "widest gap an occluder may cut into a "
