@@ -181,7 +181,7 @@ class LocalizationNode(OmniNode):
               min=0.001, max=10.0),
         Param("vision_period", 1.0 / 30.0, "image period of the camera, s (0: no schedule)",
               min=0.0, max=10.0),
-        Param("vision_wait", 0.2, "wall seconds to hold an image tick's pose for its "
+        Param("vision_wait", 2.0, "wall seconds to hold an image tick's pose for its "
               "observations (0: never wait)", min=0.0, max=10.0),
         Param("max_observation_age", 0.5, "older observations are refused, s",
               min=0.0, max=10.0),

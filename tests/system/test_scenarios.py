@@ -4,9 +4,12 @@ Engine, team world model — placed by the test, roles given by the test, outcom
 
 from __future__ import annotations
 
+import hashlib
 from typing import Any
 
+import numpy as np
 from omni_msgs.msg import (
+    GroundTruth,
     Placement,
     RefereeCommand,
     Role,
@@ -107,3 +110,31 @@ def test_a_pass_between_two_robots_is_received(ros: RosHarness) -> None:
     assert received(), (f"r2 did not receive: ball {sim.world.ball_state()[:2]}, "
                         f"r1 kicks {sim.world.kicker_state('cyan/r1').kicks}")
     assert sim.world.kicker_state("cyan/r1").kicks >= 1
+
+
+def _attacker_run(ros: RosHarness) -> tuple[str, int]:
+    """4 s of the lone attacker scenario; a hash of the ground truth and its tick count."""
+    before = {id(n) for n in ros.nodes}
+    sim = _start(ros, {"/cyan/r1": (0.5, -1.0, 0.0)}, ball=(1.6, 0.4))
+    truth = ros.subscribe(GroundTruth, "/sim/ground_truth", qos.STREAM)
+    _assign(ros, "cyan", {"r1": (Role.ATTACKER, RoleParameters(shooting_distance=3.0))})
+    ros.spin_until(lambda: _sim_time(sim) > 4.0, timeout=120.0, what="4 s of sim time")
+    ros.spin_until(lambda: any(m.tick == 400 for m in truth.messages), timeout=30.0,
+                   what="the ground truth of tick 400")
+    digest = hashlib.sha256()
+    ticks = [m for m in truth.messages if m.tick <= 400]
+    for m in ticks:
+        r = m.robots[0]
+        digest.update(np.array([m.tick, r.x, r.y, r.theta, m.ball_position.x,
+                                m.ball_position.y]).tobytes())
+    for node in [n for n in ros.nodes if id(n) not in before]:
+        ros.remove_node(node)
+    return digest.hexdigest(), len(ticks)
+
+
+def test_the_whole_stack_repeats_a_run_exactly(ros: RosHarness) -> None:
+    """Lockstep (DESIGN.md "Time"): the same seed and configuration give the same run, here
+    through vision, localization, control, kicker, Role Engine and world model."""
+    first = _attacker_run(ros)
+    assert first[1] == 401, "ticks were lost"
+    assert _attacker_run(ros) == first
