@@ -47,9 +47,9 @@ BRIDGE_PARAMS = (
     Param("seed", 1, "noise seed", min=0, max=2**31 - 1),
     Param("duration", 0.0, "stop stepping after this sim time, s (0: run forever)",
           min=0.0, max=1e6),
-    Param("start_settle", 1.0, "wall seconds to wait, once every robot's command publisher and "
-          "encoder subscriber are matched, before tick 0 (lets the rest of each robot's node "
-          "chain finish discovery, so the first ticks are answered and runs repeat)",
+    Param("start_settle", 1.0, "wall seconds the graph must stay unchanged, once every robot's "
+          "command publisher and encoder subscriber are matched, before tick 0 (discovery of "
+          "every link finished, so the first ticks are answered and runs repeat)",
           min=0.0, max=60.0),
     Param("start_timeout", 30.0, "wall seconds to wait for the robots before starting anyway",
           min=0.0, max=600.0),
@@ -84,6 +84,7 @@ class BridgeNode(OmniNode):
         self._started = False
         self._created = time.monotonic()
         self._connected_since: float | None = None
+        self._last_graph: tuple[tuple[str, int, int], ...] = ()
         #: publishers whose subscribers mark a robot as connected (its encoder topic)
         self.sensor_publishers: list[Any] = []
         self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos.SENSOR)
@@ -121,16 +122,26 @@ class BridgeNode(OmniNode):
         """Arm the loop; call at the end of the subclass's ``__init__``.
 
         Tick 0 goes out once every robot is connected (a publisher on each ``motor_voltages``
-        and a subscriber on each sensor publisher) and ``start_settle`` wall seconds have
-        passed, or after ``start_timeout``.
+        and a subscriber on each sensor publisher) and the domain's graph (every topic's
+        publisher and subscriber counts) has not changed for ``start_settle`` wall seconds, so
+        the other links of each robot's chain are matched too; or after ``start_timeout``.
         """
         self._created = time.monotonic()
         self._check_start()
+
+    def _graph(self) -> tuple[tuple[str, int, int], ...]:
+        """Every topic of the domain with its publisher and subscriber counts."""
+        return tuple(sorted((name, self.count_publishers(name), self.count_subscribers(name))
+                            for name, _types in self.get_topic_names_and_types()))
 
     def _check_start(self) -> None:
         now = time.monotonic()
         connected = all(s.get_publisher_count() > 0 for s in self._command_subs) and all(
             p.get_subscription_count() > 0 for p in self.sensor_publishers)
+        graph = self._graph() if connected else ()
+        if graph != self._last_graph:  # discovery still going on somewhere: wait for quiet
+            self._last_graph = graph
+            self._connected_since = None
         if not connected:
             self._connected_since = None
             if now - self._created < self.params["start_timeout"]:
