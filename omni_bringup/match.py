@@ -106,7 +106,9 @@ def _deviation(points: np.ndarray, path: np.ndarray) -> float:
 
 
 def _sim_time(truth: list[Any]) -> float:
-    return truth[-1].header.stamp.sec + truth[-1].header.stamp.nanosec * 1e-9 if truth else 0.0
+    from omni_runtime.node import stamp_to_sec
+
+    return stamp_to_sec(truth[-1].header.stamp) if truth else 0.0
 
 
 def _specs(plant: str, tasks: Sequence[Task], seed: int) -> list[Any]:
@@ -274,8 +276,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     supervisor.start()
 
     def sim_now() -> float:
-        return states[-1].header.stamp.sec + states[-1].header.stamp.nanosec * 1e-9 \
-            if states else 0.0
+        return _sim_time(states)
 
     try:
         last = 0.0
@@ -301,7 +302,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     names_of = {v: k for k, v in vars(RefereeCommand).items()
                 if k.isupper() and not k.startswith("TEAM_") and isinstance(v, int)}
     teams = {RefereeCommand.TEAM_CYAN: "cyan", RefereeCommand.TEAM_MAGENTA: "magenta"}
-    log = [(round(c.header.stamp.sec + c.header.stamp.nanosec * 1e-9, 2),
+    log = [(round(_sim_time([c]), 2),
             names_of.get(c.command, str(c.command)), teams.get(c.team, "")) for c in commands]
     st = states[-1]
     minutes = max(sim_now(), 1e-9) / 60.0

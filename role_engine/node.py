@@ -34,7 +34,7 @@ from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, parse_robot_namespace
-from omni_runtime.node import OmniNode, all_finite
+from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
 from omni_runtime.params import Param, ParameterError
 from role_engine.behaviours import Kick, Motion, Result, View
 from role_engine.engine import ROLE_NAMES, RoleEngine, RoleParams
@@ -157,7 +157,7 @@ class RoleEngineNode(OmniNode):
     def _on_world(self, msg: TeamWorldModel) -> None:
         if self._pose is None:
             return
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        t = stamp_to_sec(msg.header.stamp)
         ball = (msg.ball.position.x, msg.ball.position.y) if msg.ball_known else None
         if ball is not None and not all_finite(ball):
             self.reject("team world model with a non-finite ball")

@@ -23,6 +23,7 @@ from sensor_msgs.msg import Image, JointState
 from omni_kinematics.dynamics import OmniDynamics
 from omni_kinematics.geometry import RobotParams
 from omni_runtime import qos
+from omni_runtime.node import stamp_to_sec
 from omni_runtime.schedule import frame_due
 from omni_runtime.testing import RosHarness
 from sim_bridge.node import SimBridgeNode
@@ -111,7 +112,7 @@ def test_watchdog_zeroes_a_silent_robot_after_150_ms(ros: RosHarness) -> None:
     bridge = _bridge(ros, robots=[NS, "/cyan/r2"], poses=[0.0, 0.0, 0.0, 0.0, 2.0, 0.0],
                      ball=[3.0, 3.0], lockstep_timeout=0.01)
     def policy(ns: str, msg: JointState) -> tuple[float, float, float] | None:
-        if ns == NS and msg.header.stamp.sec * 1.0 + msg.header.stamp.nanosec * 1e-9 >= 0.5:
+        if ns == NS and stamp_to_sec(msg.header.stamp) >= 0.5:
             return None  # r1's controller dies at 0.5 s
         return (0.0, 6.0, -6.0)
 
@@ -183,7 +184,7 @@ def test_images_and_kicker_state_on_the_camera_schedule(ros: RosHarness) -> None
     Driver(ros, [NS], lambda ns, m: (0.0, 0.0, 0.0))
     _wait_sim(ros, bridge, 1.0)
     ros.spin_for(0.2)
-    ticks = [round((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) * 100)
+    ticks = [round(stamp_to_sec(m.header.stamp) * 100)
              for m in images.messages]
     # (tick 0's image goes out before the test's subscription is matched)
     due = [k for k in range(ticks[0], ticks[-1] + 1)

@@ -9,7 +9,7 @@ from omni_msgs.msg import LocalWorld, TeamWorldModel, WorldObject
 
 from omni_runtime import qos
 from omni_runtime.convert import yaw_to_quaternion
-from omni_runtime.node import sec_to_stamp
+from omni_runtime.node import sec_to_stamp, stamp_to_sec
 from omni_runtime.testing import Inbox, RosHarness
 from world_model.node import WorldModelNode
 
@@ -58,7 +58,7 @@ def _setup(ros: RosHarness, **params: Any) -> tuple[WorldModelNode, dict[str, An
 
 
 def _t(msg: TeamWorldModel) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_to_sec(msg.header.stamp)
 
 
 def _model_of(inbox: Inbox[TeamWorldModel], t: float) -> TeamWorldModel:
