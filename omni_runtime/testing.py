@@ -35,19 +35,35 @@ M = TypeVar("M")
 N = TypeVar("N", bound=Node)
 
 # Domains 1..100 are split between xdist workers; 0 and 101 stay free for humans and matches.
-_DOMAINS = 100
+# OMNI_TEST_DOMAINS="first-last" narrows the range, so that two test sessions on one machine
+# (two work trees, say) never share a domain.
 _counter = 0
+
+
+def _domain_range() -> tuple[int, int]:
+    spec = os.environ.get("OMNI_TEST_DOMAINS", "")
+    if not spec:
+        return 1, 100
+    try:
+        first, last = (int(v) for v in spec.split("-", 1))
+    except ValueError:
+        raise ValueError(f"OMNI_TEST_DOMAINS={spec!r}: expected 'first-last', "
+                         "e.g. '20-39'") from None
+    if not 0 <= first <= last <= 101:
+        raise ValueError(f"OMNI_TEST_DOMAINS={spec!r}: need 0 <= first <= last <= 101")
+    return first, last
 
 
 def domain_for_test() -> int:
     """A domain id no other test running at the same time uses."""
     global _counter
+    first, last = _domain_range()
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     workers = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
     index = int(worker[2:]) if worker[2:].isdigit() else 0
-    span = max(1, _DOMAINS // workers)
+    span = max(1, (last - first + 1) // workers)
     _counter += 1
-    return 1 + index * span + (_counter % span)
+    return first + (index * span) % (last - first + 1) + (_counter % span)
 
 
 class Inbox(Generic[M]):
