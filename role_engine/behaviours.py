@@ -30,6 +30,7 @@ from omni_runtime.field import FieldGeometry
 from role_engine.trajectory import Obstacle
 
 __all__ = [
+    "BALL_AT_ROBOT",
     "HEADS_ONE",
     "HEADS_THREE",
     "Action",
@@ -56,6 +57,7 @@ Pose = tuple[float, float, float]
 HEADS_THREE = 3
 HEADS_ONE = 1
 ROBOT_RADIUS = 0.25  # m (sim_bridge: MSL footprint)
+BALL_AT_ROBOT = 0.45  # m: a ball this near a robot's centre is at its bumper (held or pushed)
 
 
 class Result(Enum):
@@ -73,8 +75,7 @@ class Motion:
 
     kind: str
     waypoints: tuple[Point, ...] = ()
-    heading: float | None = None  # FIXED heading; None: hold, unless face is given
-    face: Point | None = None
+    heading: float | None = None  # FIXED heading; None: hold
     max_speed: float = 0.0
     max_omega: float = 0.0
     tolerance: float = 0.0
@@ -138,6 +139,15 @@ def head_towards(heading: float, direction: float, heads: int = HEADS_THREE
     return choice.head, choice.heading
 
 
+def facing(view: View, point: Point | None) -> float | None:
+    """The heading that turns the head nearest to ``point`` onto it (chapter 6: with three heads
+    any head may face the ball, so the robot turns at most 60 deg, with one head its front must),
+    or ``None`` (hold the heading) without a point or when standing on it."""
+    if point is None or _dist(point, view.pose) < 1e-6:
+        return None
+    return head_towards(view.pose[2], _angle(view.pose, point), view.heads)[1]
+
+
 class Behaviour:
     """Base: ``tick(view) -> (Result, Action)``; ``name`` is the chapter's (without ``beh``)."""
 
@@ -179,15 +189,16 @@ class Rotate(Behaviour):
 
 
 class GoToPosition(Behaviour):
-    """Go to a field point, facing a point or holding a heading (path from the planner)."""
+    """Go to a field point, facing the ball (as it moves) with the nearest head (:func:`facing`),
+    or at a fixed heading, or holding the heading; the path comes from the planner."""
 
     name = "GoToPosition"
 
-    def __init__(self, target: Point, heading: float | None = None, face: Point | None = None,
+    def __init__(self, target: Point, heading: float | None = None, face_ball: bool = False,
                  tolerance: float = 0.1, max_speed: float = 0.0, planner: Any = None,
                  hold: bool = False) -> None:
         super().__init__()
-        self.target, self.heading, self.face = target, heading, face
+        self.target, self.heading, self.face_ball = target, heading, face_ball
         self.tolerance, self.max_speed, self.planner, self.hold = (tolerance, max_speed, planner,
                                                                     hold)
 
@@ -200,18 +211,22 @@ class GoToPosition(Behaviour):
                                                       *view.teammates.values())]
             plan = self.planner.replan((x, y), self.target, others)
             points = tuple(plan.waypoints[1:]) or (self.target,)
-        motion = Motion("path" if len(points) > 1 else "point", points, heading=self.heading,
-                        face=self.face, max_speed=self.max_speed, tolerance=self.tolerance)
+        heading = facing(view, view.ball) if self.face_ball else self.heading
+        motion = Motion("path" if len(points) > 1 else "point", points, heading=heading,
+                        max_speed=self.max_speed, tolerance=self.tolerance)
         if near and not self.hold:
             return Result.SUCCESS, Action(motion)
         return Result.RUNNING, Action(motion)
 
 
 class CatchBall(Behaviour):
-    """Get the ball into the nearest head (behCatchBall): approach behind it, head first."""
+    """Get the ball into the nearest head (behCatchBall): run to where the ball will be, head
+    first, then drive the head onto it slowly. A ball an opponent holds is charged at full speed:
+    touching it takes it (the tackle rule of the simulator and of the MSL referees)."""
 
     name = "CatchBall"
     timeout = 20.0
+    lead_max = 0.5  # s: how far ahead a moving ball is met (the ball velocity is filtered)
 
     def step(self, view: View) -> tuple[Result, Action]:
         if view.has_ball:
@@ -219,11 +234,17 @@ class CatchBall(Behaviour):
         if view.ball is None:
             return Result.FAILURE, Action(Motion("stop"))
         x, y, th = view.pose
-        bx, by = view.ball
+        d = _dist(view.ball, (x, y))
+        lead = min(self.lead_max, d / 1.5)
+        f = view.field
+        bx = max(-f.half_length, min(f.half_length, view.ball[0] + view.ball_velocity[0] * lead))
+        by = max(-f.half_width, min(f.half_width, view.ball[1] + view.ball_velocity[1] * lead))
         direction = _angle((x, y), (bx, by))
         _, heading = head_towards(th, direction, view.heads)
-        d = _dist(view.ball, (x, y))
-        reach = ROBOT_RADIUS + view.field.ball_radius
+        reach = ROBOT_RADIUS + f.ball_radius
+        if any(_dist(o, view.ball) < BALL_AT_ROBOT for o in view.opponents):
+            return Result.RUNNING, Action(Motion("point", ((bx, by),), heading=heading,
+                                                 tolerance=0.02))
         if d > reach + 0.4:  # far: run to a point short of the ball, turning the head to it
             tx, ty = bx - (reach + 0.05) * math.cos(direction), by - (reach + 0.05) * math.sin(
                 direction)
@@ -242,7 +263,7 @@ class DribbleBall(Behaviour):
     name = "DribbleBall"
 
     def __init__(self, target: Point | None = None, distance: float = 3.0,
-                 max_speed: float = 1.0) -> None:
+                 max_speed: float = 1.4) -> None:
         super().__init__()
         self.target, self.distance, self.max_speed = target, distance, max_speed
 
@@ -402,7 +423,8 @@ class Block(Behaviour):
         d = min(self.distance, max(0.5, _dist(ball, (gx, gy)) - 0.6))
         px = gx + d * math.cos(a) - self.offset * math.sin(a)
         py = gy + d * math.sin(a) + self.offset * math.cos(a)
-        return Result.RUNNING, Action(Motion("point", ((px, py),), face=ball, tolerance=0.05))
+        return Result.RUNNING, Action(Motion("point", ((px, py),), heading=facing(view, ball),
+                                             tolerance=0.05))
 
 
 class KeepGoal(Behaviour):
@@ -429,5 +451,6 @@ class KeepGoal(Behaviour):
             if t > 0:
                 target_y = by + vy * t
         target_y = max(-half, min(half, target_y))
-        return Result.RUNNING, Action(Motion("point", ((line_x, target_y),), face=ball,
-                                             max_speed=2.0, tolerance=0.03))
+        return Result.RUNNING, Action(Motion("point", ((line_x, target_y),),
+                                             heading=facing(view, ball), max_speed=2.0,
+                                             tolerance=0.03))

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from role_engine.behaviours import (
+    BALL_AT_ROBOT,
     Action,
     Behaviour,
     Block,
@@ -55,8 +56,29 @@ class RoleParams:
     max_speed: float = 0.0
 
 
+TAKE_OVER_DISTANCE = 1.2
+"""A non-attacking field player plays a ball this near (m) when no team-mate is nearer."""
+
+
 def _fast_ball(view: View) -> bool:
     return math.hypot(*view.ball_velocity) > 1.0
+
+
+def _ball_held_by_opponent(view: View) -> bool:
+    """An opponent stands at the ball (it dribbles it: its speed is the robot's, not a shot's)."""
+    return view.ball is not None and any(
+        math.hypot(o[0] - view.ball[0], o[1] - view.ball[1]) < BALL_AT_ROBOT
+        for o in view.opponents)
+
+
+def _first_to_ball(view: View, reach: float) -> bool:
+    """The ball is within ``reach`` of this robot and no team-mate is nearer to it."""
+    if view.ball is None:
+        return False
+    bx, by = view.ball
+    mine = math.hypot(bx - view.pose[0], by - view.pose[1])
+    return mine <= reach and all(math.hypot(bx - mx, by - my) > mine
+                                 for mx, my in view.teammates.values())
 
 
 class RoleEngine:
@@ -99,18 +121,13 @@ class RoleEngine:
         role, p = self.role, self.params
         current = self.behaviour
         if role in (ATTACKER, KICKER):
-            if view.has_ball:
-                near = math.hypot(view.opponent_goal[0] - view.pose[0],
-                                  view.opponent_goal[1] - view.pose[1]) <= p.shooting_distance
-                if role == KICKER and p.pass_target and p.pass_target in view.teammates:
-                    return self._keep(current, Pass, lambda: Pass(p.pass_target))
-                if near:
-                    return self._keep(current, ShootToGoal, ShootToGoal)
-                return self._keep(current, DribbleBall,
-                                  lambda: DribbleBall(distance=p.shooting_distance))
-            if view.ball is not None and _fast_ball(view):
-                return self._keep(current, Intercept, Intercept)
-            return self._keep(current, CatchBall, CatchBall)
+            return self._attack(view, current, with_pass=role == KICKER)
+        if role in (CENTER_DEFENCE, DEFENDER, SUPPORTER) and (
+                view.has_ball or _first_to_ball(view, TAKE_OVER_DISTANCE)):
+            # Chapter 7.2.2: the Role Engine picks the behaviour the situation needs. A field
+            # player that holds the ball, or is the team's nearest to a ball within reach, plays
+            # it (2 against 1 where the opponent has one chaser) and goes back to its post after.
+            return self._attack(view, current, with_pass=False)
         if role == GOAL_KEEPER:
             if view.has_ball:
                 return self._keep(current, ShootToGoal, ShootToGoal)  # clear it forward
@@ -128,11 +145,28 @@ class RoleEngine:
             ball = view.ball or (0.0, 0.0)
             side = -1.0 if ball[1] > 0 else 1.0
             spot = (ball[0] - view.attack_sign * 1.5, max(-3.0, min(3.0, ball[1] + side * 2.0)))
-            return GoToPosition(spot, face=view.ball, planner=self.planner, hold=True)
+            return GoToPosition(spot, face_ball=True, planner=self.planner, hold=True)
         home = p.home or (-view.attack_sign * 2.0, 0.0)
         return self._keep(current, GoToPosition,
-                          lambda: GoToPosition(home, face=view.ball, planner=self.planner,
+                          lambda: GoToPosition(home, face_ball=True, planner=self.planner,
                                                hold=role != PARK))
+
+    def _attack(self, view: View, current: Behaviour | None, with_pass: bool) -> Behaviour:
+        """Chapter 7.3's attacker: CatchBall until held, DribbleBall to the shooting distance,
+        ShootToGoal (a Kicker with a pass target passes instead); Intercept a fast ball."""
+        p = self.params
+        if view.has_ball:
+            near = math.hypot(view.opponent_goal[0] - view.pose[0],
+                              view.opponent_goal[1] - view.pose[1]) <= p.shooting_distance
+            if with_pass and p.pass_target and p.pass_target in view.teammates:
+                return self._keep(current, Pass, lambda: Pass(p.pass_target))
+            if near:
+                return self._keep(current, ShootToGoal, ShootToGoal)
+            return self._keep(current, DribbleBall,
+                              lambda: DribbleBall(distance=p.shooting_distance))
+        if view.ball is not None and _fast_ball(view) and not _ball_held_by_opponent(view):
+            return self._keep(current, Intercept, Intercept)
+        return self._keep(current, CatchBall, CatchBall)
 
     def _keep(self, current: Behaviour | None, kind: type, make: Any) -> Behaviour:
         """The running behaviour if it is already of ``kind`` and running, else a new one."""

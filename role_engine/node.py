@@ -60,10 +60,7 @@ def motion_goal_msg(motion: Motion, goal_id: int) -> MotionGoal:
         else MotionGoal.POINT
     points = motion.waypoints if msg.type == MotionGoal.PATH else motion.waypoints[-1:]
     msg.waypoints = [Waypoint(x=float(x), y=float(y)) for x, y in points]
-    if motion.face is not None:
-        msg.heading_mode = MotionGoal.HEADING_FACE_POINT
-        msg.face_x, msg.face_y = float(motion.face[0]), float(motion.face[1])
-    elif motion.heading is not None:
+    if motion.heading is not None:
         msg.heading_mode = MotionGoal.HEADING_FIXED
         msg.heading = float(motion.heading)
     else:
@@ -185,8 +182,7 @@ class RoleEngineNode(OmniNode):
 
     def _changed(self, motion: Motion) -> bool:
         last = self._last_motion
-        if last is None or last.kind != motion.kind or last.face != motion.face \
-                or len(last.waypoints) != len(motion.waypoints):
+        if last is None or last.kind != motion.kind or len(last.waypoints) != len(motion.waypoints):
             return True
         if last.waypoints and motion.waypoints:
             a, b = last.waypoints[-1], motion.waypoints[-1]

@@ -91,6 +91,8 @@ class SimBridgeNode(BridgeNode):
         Param("camera_size", 240, "omni-camera image width and height, px", min=32, max=2048),
         Param("camera_noise", 2.0, "pixel noise std. dev., grey levels", min=0.0, max=64.0),
         Param("referee", True, "run the automatic referee"),
+        Param("referee_place_robots", False, "teleport every robot to its spot at kick-offs "
+              "(off: the robots walk there, as in the MSL rules)"),
         Param("referee_start", "kickoff", "open the match with a kick-off, or straight in play "
               "(scenario tests place robots and ball on /sim/place)",
               choices=("kickoff", "play")),
@@ -133,7 +135,8 @@ class SimBridgeNode(BridgeNode):
         self._referee_state: RefereeState | None = None
         if p["referee"]:
             self.referee = Referee(self.field, RefereeConfig(
-                half_length=p["half_length"], half_time_break=p["half_time_break"]))
+                half_length=p["half_length"], half_time_break=p["half_time_break"],
+                place_robots=p["referee_place_robots"]))
             self.referee.start(kickoff=p["referee_start"] == "kickoff")
         self._joints = {ns: self.create_publisher(JointState, f"{ns}/joint_states", qos.SENSOR)
                         for ns in self.namespaces}

@@ -220,6 +220,11 @@ class RefereeConfig:
     """Keeper placed this far in front of its goal line at kick-offs, m."""
     taker_offset: float = 0.35
     """Kick-off taker placed this far from the ball, m."""
+    place_robots: bool = False
+    """Teleport every robot to its kick-off spot at a kick-off. Off by default, as in the MSL
+    rules: during the STOP the robots take their positions themselves (and their
+    self-localization never sees a jump); the referee only moves offenders of the distance rule
+    after ``distance_timeout``. On: a fixture that starts every kick-off from the same spots."""
 
     def __post_init__(self) -> None:
         check_fields(self, [f.name for f in fields(self) if f.type in ("float", float)])
@@ -230,8 +235,9 @@ class RefereeConfig:
         if self.first_kickoff not in TEAMS:
             raise ValueError(f"RefereeConfig.first_kickoff {self.first_kickoff!r} is not one of "
                              f"{', '.join(TEAMS)}")
-        if not isinstance(self.cyan_defends_negative_x, bool):
-            raise ValueError("RefereeConfig.cyan_defends_negative_x must be a bool")
+        for flag in ("cyan_defends_negative_x", "place_robots"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ValueError(f"RefereeConfig.{flag} must be a bool")
         if isinstance(self.team_size, bool) or not isinstance(self.team_size, int) \
                 or not 2 <= self.team_size <= 11:
             raise ValueError(f"RefereeConfig.team_size {self.team_size!r}: an int in 2..11")
@@ -497,6 +503,8 @@ class Referee:
 
     def _kickoff(self, t: float, team: Team, out: RefereeOutput) -> None:
         self._pend(t, CommandType.KICKOFF, team, (0.0, 0.0), out)
+        if not self.config.place_robots:
+            return
         placements = self._kickoff_placements(team)
         out.robot_placements.update(placements)
         for key, (x, y, _) in placements.items():

@@ -37,4 +37,4 @@ states:
     - GoalKeeper
     - {role: Park, home: [0.3, 0.6]}
     - {role: Park, home: [0.3, -0.6]}
-    - {role: Park, home: [0.4, 0.0]}
+    - {role: Park, home: [0.28, 0.0]}

@@ -37,7 +37,8 @@ C = CommandType
 
 def config(**kw: object) -> RefereeConfig:
     base: dict[str, object] = dict(half_length=60.0, half_time_break=5.0, min_stop=0.5,
-                                   distance_timeout=3.0, take_timeout=10.0, stuck_time=15.0)
+                                   distance_timeout=3.0, take_timeout=10.0, stuck_time=15.0,
+                                   place_robots=True)
     base.update(kw)
     return RefereeConfig(**base)  # type: ignore[arg-type]
 
@@ -617,3 +618,20 @@ def test_start_in_play_opens_the_half_without_kickoff_placements() -> None:
     out = ref.update(0.6, (HL + 2 * R, 0.0, R), {}, ("cyan", "r1"))
     assert C.GOAL in [c.command for c in out.commands]
     assert ref.state.score_cyan == 1 and ref.state.half_time_elapsed > 0.4
+
+
+def test_by_default_robots_walk_to_the_kickoff_and_only_offenders_are_moved() -> None:
+    """MSL rules (place_robots False): the kick-off places the ball, not the robots; an
+    opponent still within set_piece_distance of the ball at distance_timeout is moved away."""
+    sim = started(config(place_robots=False))
+    sim.robots["magenta/r3"] = (0.5, 0.3)  # an offender next to the centre spot
+    out = sim.tick()
+    assert out.robot_placements == {} and out.ball_placement == (0.0, 0.0)
+    moved: dict[str, tuple[float, float, float]] = {}
+    while not sim.log or sim.log[-1].command is not C.KICKOFF:
+        assert sim.t < 10.0, names(sim.log)
+        moved.update(sim.tick().robot_placements)
+    assert sim.log[-1].team is Team.CYAN and sim.t >= 3.0  # distance_timeout 3 s
+    assert set(moved) == {"magenta/r3"}
+    x, y, _ = moved["magenta/r3"]
+    assert math.hypot(x, y) >= 2.0

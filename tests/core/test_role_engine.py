@@ -11,13 +11,21 @@ from role_engine.behaviours import (
     HEADS_THREE,
     Action,
     Block,
+    CatchBall,
     KeepGoal,
     Pass,
     Result,
     View,
     head_towards,
 )
-from role_engine.engine import ATTACKER, GOAL_KEEPER, SUPPORTER, RoleEngine, RoleParams
+from role_engine.engine import (
+    ATTACKER,
+    CENTER_DEFENCE,
+    GOAL_KEEPER,
+    SUPPORTER,
+    RoleEngine,
+    RoleParams,
+)
 
 FIELD = FieldGeometry()
 
@@ -60,8 +68,6 @@ class Kinematic:
             if d > 1e-9:
                 x, y = x + v * (tx - x) / d, y + v * (ty - y) / d
             want = m.heading if m.heading is not None else th
-            if m.face is not None:
-                want = math.atan2(m.face[1] - y, m.face[0] - x)
             th = th + max(-3.0 * dt, min(3.0 * dt, wrap_angle(want - th)))
         self.pose = (x, y, wrap_angle(th))
         if self.has_ball:
@@ -197,3 +203,53 @@ def test_go_to_position_takes_the_planners_path_around_a_robot_in_the_way() -> N
         t = max(0.0, min(1.0, -(ax * (bx - ax) + ay * (by - ay)) /
                          ((bx - ax) ** 2 + (by - ay) ** 2)))
         assert math.hypot(ax + t * (bx - ax), ay + t * (by - ay)) >= 0.5
+
+
+def test_facing_the_ball_turns_the_nearest_head_to_it_with_three_heads_the_front_with_one() -> None:
+    """Chapter 6: with three heads a robot facing the ball turns at most 60 deg, with one its
+    front must turn to it (up to 180 deg)."""
+    ball = (-2.0, 0.1)  # behind the robot
+    for heads, most in ((HEADS_THREE, math.radians(60)), (HEADS_ONE, math.pi)):
+        view = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=ball,
+                    heads=heads)
+        _, action = Block(2.5).tick(view)
+        heading = action.motion.heading  # type: ignore[union-attr]
+        assert heading is not None and abs(wrap_angle(heading)) <= most + 1e-9
+        to_ball = math.atan2(ball[1], ball[0])
+        facing = [wrap_angle(heading + 2 * math.pi * k / 3 - to_ball) for k in range(heads)]
+        assert min(abs(a) for a in facing) < 1e-9  # some head looks at the ball
+    one = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=ball,
+               heads=HEADS_ONE)
+    assert abs(Block(2.5).tick(one)[1].motion.heading) > math.radians(170)  # type: ignore
+
+
+def test_a_defender_plays_a_loose_ball_it_is_nearest_to_and_leaves_it_otherwise() -> None:
+    engine = RoleEngine()
+    engine.assign(CENTER_DEFENCE, RoleParams())
+    near = View(t=0.0, pose=(-3.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=(-2.2, 0.3),
+                teammates={"r2": (0.0, 0.0)})
+    engine.tick(near)
+    assert engine.behaviour_name == "CatchBall"
+    mate_nearer = View(**{**near.__dict__, "teammates": {"r2": (-2.1, 0.6)}})
+    engine.tick(mate_nearer)
+    assert engine.behaviour_name == "Block"
+    far = View(**{**near.__dict__, "ball": (1.0, 0.0)})
+    engine.tick(far)
+    assert engine.behaviour_name == "Block"
+    holding = View(**{**far.__dict__, "has_ball": True})
+    engine.tick(holding)
+    assert engine.behaviour_name == "DribbleBall"  # carries it up the field, then shoots
+
+
+def test_catch_ball_charges_a_ball_an_opponent_holds_and_leads_a_rolling_one() -> None:
+    base = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=(2.0, 0.0))
+    _, action = CatchBall().tick(base)
+    (x, _), = action.motion.waypoints  # type: ignore[union-attr]
+    assert x < 2.0 - 0.25  # a free ball at rest: stop short, head first
+    held = View(**{**base.__dict__, "opponents": ((2.35, 0.0),)})
+    _, action = CatchBall().tick(held)
+    assert action.motion.waypoints == ((2.0, 0.0),)  # type: ignore[union-attr]
+    rolling = View(**{**base.__dict__, "ball_velocity": (0.0, 1.0)})
+    _, action = CatchBall().tick(rolling)
+    (_, y), = action.motion.waypoints  # type: ignore[union-attr]
+    assert 0.3 < y <= 0.5  # met 0.5 s ahead
