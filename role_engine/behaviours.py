@@ -242,9 +242,9 @@ class CatchBall(Behaviour):
         direction = _angle((x, y), (bx, by))
         _, heading = head_towards(th, direction, view.heads)
         reach = ROBOT_RADIUS + f.ball_radius
-        if any(_dist(o, view.ball) < BALL_AT_ROBOT for o in view.opponents):
-            return Result.RUNNING, Action(Motion("point", ((bx, by),), heading=heading,
-                                                 tolerance=0.02))
+        holder = min(view.opponents, key=lambda o: _dist(o, view.ball), default=None)
+        if holder is not None and _dist(holder, view.ball) < BALL_AT_ROBOT:
+            return Result.RUNNING, Action(self._tackle(view, holder, (bx, by), heading))
         if d > reach + 0.4:  # far: run to a point short of the ball, turning the head to it
             tx, ty = bx - (reach + 0.05) * math.cos(direction), by - (reach + 0.05) * math.sin(
                 direction)
@@ -255,6 +255,22 @@ class CatchBall(Behaviour):
             direction)
         return Result.RUNNING, Action(Motion("point", ((tx, ty),), heading=heading,
                                              max_speed=0.6, tolerance=0.02))
+
+
+    @staticmethod
+    def _tackle(view: View, holder: Point, ball: Point, heading: float) -> Motion:
+        """Charge the ball an opponent holds from its open side: the ball sits at the holder's
+        head, so from behind the holder the path first goes round it, beside the ball."""
+        x, y, _ = view.pose
+        bx, by = ball
+        ux, uy = bx - holder[0], by - holder[1]
+        n = math.hypot(ux, uy) or 1.0
+        ux, uy = ux / n, uy / n  # from the holder through the ball
+        if (x - bx) * ux + (y - by) * uy >= 0.0:  # already on the ball's open side
+            return Motion("point", ((bx, by),), heading=heading, tolerance=0.02)
+        side = 1.0 if (x - bx) * -uy + (y - by) * ux >= 0.0 else -1.0
+        beside = (bx + side * -uy * 0.6 + ux * 0.3, by + side * ux * 0.6 + uy * 0.3)
+        return Motion("path", (beside, (bx, by)), heading=heading, tolerance=0.02)
 
 
 class DribbleBall(Behaviour):

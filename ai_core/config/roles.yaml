@@ -15,7 +15,7 @@ defaults:
   Defender: {home: [0.25, 0.45], ball_weight: 0.3}
   CenterFieldSupporter: {home: [0.45, 0.0], ball_weight: 0.3}
   Supporter: {home: [0.6, -0.4], ball_weight: 0.4}
-  Attacker: {home: [0.6, 0.0], ball_weight: 1.0, shooting_distance: 2.5}
+  Attacker: {home: [0.6, 0.0], ball_weight: 1.0, shooting_distance: 4.0}
   Kicker: {home: [0.5, 0.0], ball_weight: 1.0, shooting_distance: 3.0}
   Receiver: {home: [0.65, 0.4], ball_weight: 0.3}
   Wall: {home: [0.15, 0.0], ball_weight: 0.6}
@@ -24,7 +24,7 @@ states:
   HighDefence:      # the opponents have the ball in our quarter: press it, close the goal
     - GoalKeeper
     - {role: CenterDefence, home: [0.12, 0.0], ball_weight: 0.4}
-    - {role: Attacker, shooting_distance: 2.5}
+    - {role: Attacker, shooting_distance: 4.0}
     - {role: Defender, home: [0.15, 0.5], ball_weight: 0.4}
   MedDefence:       # our ball in our quarter: build up
     - GoalKeeper
@@ -43,12 +43,12 @@ states:
     - {role: CenterFieldSupporter, home: [0.5, -0.3]}
   MedAttack:        # the chapter's example: GoalKeeper, CenterDefence, Supporter, Attacker
     - GoalKeeper
-    - {role: Attacker, shooting_distance: 2.5}
+    - {role: Attacker, shooting_distance: 4.0}
     - {role: CenterDefence, home: [0.3, 0.0]}
     - {role: Supporter, home: [0.65, -0.4], ball_weight: 0.4}
   HighAttack:       # our ball in their quarter
     - GoalKeeper
-    - {role: Attacker, shooting_distance: 3.0}
+    - {role: Attacker, shooting_distance: 4.5}
     - {role: CenterDefence, home: [0.4, 0.0]}
     - {role: Supporter, home: [0.75, 0.4], ball_weight: 0.5}
   SetPieceOwn:      # kick-off, throw-in, corner, goal kick, free kick, penalty, dropped ball

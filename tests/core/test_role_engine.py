@@ -249,6 +249,11 @@ def test_catch_ball_charges_a_ball_an_opponent_holds_and_leads_a_rolling_one() -
     held = View(**{**base.__dict__, "opponents": ((2.35, 0.0),)})
     _, action = CatchBall().tick(held)
     assert action.motion.waypoints == ((2.0, 0.0),)  # type: ignore[union-attr]
+    behind = View(**{**held.__dict__, "pose": (4.0, 0.2, 0.0)})  # the holder is in the way
+    _, action = CatchBall().tick(behind)
+    assert action.motion.kind == "path"  # type: ignore[union-attr]
+    beside, end = action.motion.waypoints  # type: ignore[union-attr]
+    assert end == (2.0, 0.0) and beside[1] >= 0.5  # round the holder, on the robot's side
     rolling = View(**{**base.__dict__, "ball_velocity": (0.0, 1.0)})
     _, action = CatchBall().tick(rolling)
     (_, y), = action.motion.waypoints  # type: ignore[union-attr]
