@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import functools
 import os
 import signal
 import subprocess
@@ -83,13 +84,16 @@ def group_nodes(specs: Sequence[NodeSpec], grouping: str) -> dict[str, list[Node
     return groups
 
 
-def _die_with_parent() -> None:
-    """Child side of fork: get SIGTERM when the launcher dies, even by SIGKILL."""
+def _die_with_parent(launcher_pid: int) -> None:
+    """Child side of fork: get SIGTERM when the launcher dies, even by SIGKILL. A launcher that
+    died between the fork and the prctl would never send it: then the child exits at once."""
     try:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:
         pass
+    if os.getppid() != launcher_pid:
+        os._exit(1)
 
 
 @dataclass
@@ -136,7 +140,8 @@ class Supervisor:
     def _spawn(self, child: _Child) -> None:
         cmd = [sys.executable, "-m", "omni_runtime", "--plan", str(child.plan),
                "--group", child.name]
-        child.proc = subprocess.Popen(cmd, env=self._env, preexec_fn=_die_with_parent)
+        child.proc = subprocess.Popen(
+            cmd, env=self._env, preexec_fn=functools.partial(_die_with_parent, os.getpid()))
         child.started = time.monotonic()
         child.restart_at = None
         child.pids.append(child.proc.pid)
