@@ -22,6 +22,8 @@
   <exec_depend>omni_kinematics</exec_depend>
   <exec_depend>sim_bridge</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- recorder and omni-replay (mcap, mcap_ros2 have no rosdep key: pip) -->
+  <exec_depend>rosgraph_msgs</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -11,6 +11,7 @@ NODES: dict[str, str] = {
     "kicker": "omni_kicker.node:KickerNode",
     "localization": "omni_localization.node:LocalizationNode",
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
+    "recorder": "omni_bringup.recorder:RecorderNode",
     "odometry": "omni_kinematics.node:OdometryNode",
     "role_engine": "role_engine.node:RoleEngineNode",
     "sim": "sim_bridge.node:SimBridgeNode",

@@ -1,0 +1,610 @@
+"""MCAP files of omni-soccer in the ros2 profile: the writer of the recorder, the reader of
+``omni-replay`` (DESIGN.md "Recording"). Pure Python: no rclpy here.
+
+What a recording holds:
+
+* the Header record with profile ``ros2``;
+* per type a Schema with encoding ``ros2msg`` and the FULL definition: the ``.msg`` text of the
+  type, then every nested type in rosbag2's form (a line of 80 ``=``, ``MSG: pkg/Type``, its
+  text), read from the installed ``share/<pkg>/msg/*.msg`` files, so that every nested type is
+  resolvable from the file alone (Foxglove, ``rosbags`` and ``mcap_ros2`` need nothing else);
+* per topic a Channel with encoding ``cdr`` and the metadata ``offered_qos_profiles``: the YAML
+  list rosbag2 (Jazzy) writes, one entry per publisher seen when the topic was subscribed;
+* a Metadata record ``omni_soccer``: git revision, seed, parameters, whatever the caller adds;
+* Chunks (zstd, lz4 or uncompressed) with their message indexes, flushed to the operating system
+  as each one completes, so that after a SIGKILL every complete chunk stays readable; a finished
+  file ends with the summary (statistics, chunk and metadata indexes) and the footer.
+
+Message times: ``log_time`` is when the recorder received the message; ``publish_time`` is the
+message's ``header.stamp`` when the type starts with a ``std_msgs/Header`` (or, as
+``rosgraph_msgs/Clock``, with a ``builtin_interfaces/Time``), else the log time.
+
+Reading: :func:`read_info` answers from the summary section (fast on any size); a file without
+one (killed or cut) is scanned chunk by chunk up to the first damaged record, and the answer says
+so in ``warnings``. :func:`read_messages` does the same for the messages. A file that cannot be
+read at all raises :class:`RecordingError` with what is wrong, never a bare library exception.
+"""
+
+from __future__ import annotations
+
+import heapq
+import os
+import re
+import struct
+import sys
+import time
+import zlib
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+from mcap.exceptions import EndOfFile, McapError
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, IndexType, Writer
+
+__all__ = [
+    "COMPRESSIONS", "METADATA_NAME", "PROFILE", "Info", "McapWriter", "RecordedMessage",
+    "RecordingError", "TopicInfo", "default_compression", "header_stamp_ns",
+    "message_definition", "parse_qos_yaml", "qos_yaml", "read_info", "read_messages",
+]
+
+PROFILE = "ros2"
+SCHEMA_ENCODING = "ros2msg"
+MESSAGE_ENCODING = "cdr"
+METADATA_NAME = "omni_soccer"
+MAGIC = b"\x89MCAP0\r\n"
+COMPRESSIONS = ("zstd", "lz4", "none")
+_SEPARATOR = "=" * 80
+_PRIMITIVES = frozenset({
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+    "int32", "uint32", "int64", "uint64", "string", "wstring",
+})
+#: RMW_DURATION_INFINITE as rosbag2 writes it
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+
+
+class RecordingError(Exception):
+    """A recording that cannot be read or written; the message says what and where."""
+
+
+# -- message definitions ---------------------------------------------------------------------
+def interface_dirs() -> list[Path]:
+    """The ``share`` folders where installed interface packages keep their ``msg/*.msg``: the
+    ament prefixes, then this interpreter's prefix (the venv)."""
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes.append(sys.prefix)
+    out: list[Path] = []
+    for prefix in prefixes:
+        share = Path(prefix) / "share"
+        if share.is_dir() and share not in out:
+            out.append(share)
+    return out
+
+
+def _split_type(type_name: str, package: str = "") -> tuple[str, str]:
+    """``pkg/msg/Type``, ``pkg/Type`` or (inside ``package``) ``Type`` -> (pkg, Type)."""
+    parts = type_name.split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        return parts[0], parts[2]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    if len(parts) == 1 and package:
+        return package, parts[0]
+    raise RecordingError(f"message type {type_name!r} is not of the form pkg/msg/Type")
+
+
+def _msg_text(package: str, name: str, dirs: Sequence[Path]) -> str:
+    for share in dirs:
+        path = share / package / "msg" / f"{name}.msg"
+        if path.is_file():
+            return path.read_text(encoding="utf-8")
+    where = ", ".join(str(d) for d in dirs) or "(no share folder)"
+    raise RecordingError(f"no definition of {package}/msg/{name}: {package}/msg/{name}.msg is "
+                         f"not under {where}")
+
+
+def _field_types(text: str, package: str) -> list[tuple[str, str]]:
+    """The (pkg, Type) of every non-primitive field of a ``.msg`` text, in order."""
+    out = []
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        tokens = line.split()
+        if len(tokens) < 2 or "=" in tokens[1] or (len(tokens) > 2 and tokens[2].startswith("=")):
+            continue  # a constant (TYPE NAME=VALUE) names no nested type
+        base = re.sub(r"\[.*\]$", "", tokens[0]).split("<=", 1)[0]
+        if base in _PRIMITIVES:
+            continue
+        out.append(_split_type(base, package))
+    return out
+
+
+def message_definition(type_name: str, dirs: Sequence[Path] | None = None) -> str:
+    """The full ``ros2msg`` definition of ``type_name`` (``pkg/msg/Type``): its ``.msg`` text,
+    then each nested type once, depth first, as rosbag2 writes it."""
+    dirs = interface_dirs() if dirs is None else dirs
+    package, name = _split_type(type_name)
+    main = _msg_text(package, name, dirs)
+    parts = [main.rstrip("\n")]
+    seen = {(package, name)}
+    stack = list(reversed(_field_types(main, package)))
+    while stack:
+        pkg, nested = stack.pop()
+        if (pkg, nested) in seen:
+            continue
+        seen.add((pkg, nested))
+        text = _msg_text(pkg, nested, dirs)
+        parts.append(f"{_SEPARATOR}\nMSG: {pkg}/{nested}\n{text.rstrip(chr(10))}")
+        stack.extend(reversed(_field_types(text, pkg)))
+    return "\n".join(parts) + "\n"
+
+
+def stamped_type(definition: str) -> bool:
+    """True when a definition's first field is a ``std_msgs/Header`` or a
+    ``builtin_interfaces/Time``: the CDR then starts with that stamp."""
+    main = definition.split(_SEPARATOR, 1)[0]
+    for line in main.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            first = line.split()[0]
+            return first in ("std_msgs/Header", "builtin_interfaces/Time", "Header",
+                             "std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+    return False
+
+
+def header_stamp_ns(data: bytes) -> int | None:
+    """The leading ``builtin_interfaces/Time`` of a CDR message (sec int32, nanosec uint32
+    after the 4-byte encapsulation header), in nanoseconds; None if it is not readable."""
+    if len(data) < 12 or data[0] != 0:
+        return None
+    endian = "<" if data[1] & 1 else ">"
+    sec, nanosec = struct.unpack_from(f"{endian}iI", data, 4)
+    if nanosec >= 1_000_000_000:
+        return None
+    return sec * 1_000_000_000 + nanosec
+
+
+# -- QoS --------------------------------------------------------------------------------------
+def _duration(ns: int | None) -> dict[str, int]:
+    if ns is None or ns <= 0 or ns >= 9223372036854775807:
+        return dict(_INFINITE)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
+    """The ``offered_qos_profiles`` YAML of rosbag2 (Jazzy, version 9: policies as words) for
+    profiles given as mappings with ``history``, ``depth``, ``reliability``, ``durability``
+    (words as rmw names them: keep_last, reliable, transient_local ...) and optionally
+    ``deadline``, ``lifespan``, ``liveliness_lease_duration`` in nanoseconds (0 or None:
+    infinite), ``liveliness``, ``avoid_ros_namespace_conventions``."""
+    out = []
+    for p in profiles:
+        out.append({
+            "history": str(p.get("history", "keep_last")),
+            "depth": int(p.get("depth", 0)),
+            "reliability": str(p.get("reliability", "reliable")),
+            "durability": str(p.get("durability", "volatile")),
+            "deadline": _duration(p.get("deadline")),
+            "lifespan": _duration(p.get("lifespan")),
+            "liveliness": str(p.get("liveliness", "automatic")),
+            "liveliness_lease_duration": _duration(p.get("liveliness_lease_duration")),
+            "avoid_ros_namespace_conventions": bool(p.get("avoid_ros_namespace_conventions",
+                                                          False)),
+        })
+    return yaml.safe_dump(out, sort_keys=False)
+
+
+def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
+    """``offered_qos_profiles`` back into mappings (empty or unreadable: no profiles)."""
+    try:
+        items = yaml.safe_load(text) if text else []
+    except yaml.YAMLError:
+        return []
+    if not isinstance(items, list):
+        return []
+    return [dict(i) for i in items if isinstance(i, dict)]
+
+
+def latched(profiles: Sequence[Mapping[str, Any]]) -> bool:
+    """A topic is latched when every recorded publisher offered transient_local durability."""
+    return bool(profiles) and all(p.get("durability") == "transient_local" for p in profiles)
+
+
+# -- writing ----------------------------------------------------------------------------------
+def default_compression() -> str:
+    """zstd when the zstandard library is there, else lz4, else none."""
+    try:
+        import zstandard  # noqa: F401
+        return "zstd"
+    except ImportError:
+        pass
+    try:
+        import lz4.frame  # noqa: F401
+        return "lz4"
+    except ImportError:
+        return "none"
+
+
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                "none": CompressionType.NONE}
+_RECORD_OVERHEAD = 31  # opcode, length, channel, sequence, two times
+
+
+class McapWriter:
+    """A ros2-profile MCAP file being written (see the module docstring).
+
+    Chunks are closed by this class, not by the mcap library: when the messages of the open chunk
+    reach ``chunk_size`` bytes or the chunk is older than ``flush_period`` seconds (wall), it is
+    compressed, written with its message index and pushed to the operating system, so a killed
+    recorder loses at most the open chunk.
+    """
+
+    def __init__(self, path: str | Path, *, compression: str = "zstd",
+                 chunk_size: int = 4 * 1024 * 1024, flush_period: float = 1.0,
+                 library: str = "omni-soccer", dirs: Sequence[Path] | None = None) -> None:
+        if compression not in _COMPRESSION:
+            raise RecordingError(f"compression {compression!r}: allowed: "
+                                 f"{', '.join(COMPRESSIONS)}")
+        self.path = Path(path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed by close())
+        except OSError as err:
+            raise RecordingError(f"cannot write {self.path}: {err.strerror}") from None
+        try:
+            self._writer = Writer(self._file, chunk_size=1 << 62,
+                                  compression=_COMPRESSION[compression],
+                                  index_types=IndexType.ALL)
+        except McapError as err:
+            self._file.close()
+            raise RecordingError(f"compression {compression!r} is not available: {err}") from None
+        self._writer.start(profile=PROFILE, library=library)
+        self._file.flush()
+        self.chunk_size = chunk_size
+        self.flush_period = flush_period
+        self._dirs = dirs
+        self._schemas: dict[str, tuple[int, bool]] = {}
+        self._stamped: dict[int, bool] = {}
+        self._open_bytes = 0
+        self._open_since: float | None = None
+        self.messages = 0
+        self.bytes = 0
+        self.closed = False
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+        self._file.flush()
+
+    def schema(self, type_name: str, definition: str | None = None) -> int:
+        """The schema id of ``type_name`` (``pkg/msg/Type``), registered once with its full
+        definition."""
+        if type_name not in self._schemas:
+            text = message_definition(type_name, self._dirs) if definition is None else definition
+            sid = self._writer.register_schema(type_name, SCHEMA_ENCODING, text.encode())
+            self._schemas[type_name] = (sid, stamped_type(text))
+        return self._schemas[type_name][0]
+
+    def channel(self, topic: str, type_name: str, qos_profiles: str,
+                definition: str | None = None) -> int:
+        """Register ``topic`` of ``type_name`` with its ``offered_qos_profiles`` YAML."""
+        sid = self.schema(type_name, definition)
+        cid = self._writer.register_channel(topic, MESSAGE_ENCODING, sid,
+                                            {"offered_qos_profiles": qos_profiles})
+        self._stamped[cid] = self._schemas[type_name][1]
+        return cid
+
+    def write(self, channel_id: int, data: bytes, log_time: int,
+              publish_time: int | None = None, sequence: int = 0) -> None:
+        """One CDR message; ``publish_time`` defaults to the header stamp (see module)."""
+        if publish_time is None:
+            stamp = header_stamp_ns(data) if self._stamped.get(channel_id) else None
+            publish_time = log_time if stamp is None or stamp < 0 else stamp
+        self._writer.add_message(channel_id, log_time, data, publish_time, sequence)
+        self.messages += 1
+        self.bytes += len(data)
+        self._open_bytes += len(data) + _RECORD_OVERHEAD
+        now = time.monotonic()
+        if self._open_since is None:
+            self._open_since = now
+        if self._open_bytes >= self.chunk_size or now - self._open_since >= self.flush_period:
+            self.flush()
+
+    def maybe_flush(self) -> None:
+        """Close the open chunk if it is older than ``flush_period`` (call it from a timer)."""
+        if (self._open_since is not None
+                and time.monotonic() - self._open_since >= self.flush_period):
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk (if it has messages) and push everything to the OS."""
+        if self._open_since is None:
+            return
+        self._writer.flush()
+        self._open_bytes, self._open_since = 0, None
+
+    def close(self) -> None:
+        """Write the last chunk, the summary and the footer; close the file."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+
+# -- reading ----------------------------------------------------------------------------------
+@dataclass
+class TopicInfo:
+    topic: str
+    type: str
+    count: int
+    qos: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass
+class Info:
+    """What ``omni-replay info`` prints about a recording."""
+
+    path: Path
+    size: int
+    profile: str = ""
+    library: str = ""
+    message_count: int = 0
+    start_ns: int = 0
+    end_ns: int = 0
+    chunks: int = 0
+    compression: dict[str, int] = field(default_factory=dict)  # chunks per compression
+    topics: list[TopicInfo] = field(default_factory=list)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    complete: bool = True  # False: read by a scan, the summary missing or damaged
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def duration_s(self) -> float:
+        return max(0, self.end_ns - self.start_ns) * 1e-9
+
+
+@dataclass
+class RecordedMessage:
+    topic: str
+    type: str
+    log_time: int
+    publish_time: int
+    data: bytes
+    channel_id: int
+    qos: list[dict[str, Any]]
+
+
+def _open(path: str | Path) -> tuple[Path, IO[bytes], int]:
+    p = Path(path)
+    try:
+        f = open(p, "rb")  # noqa: SIM115 (the caller closes it)
+    except OSError as err:
+        raise RecordingError(f"cannot open {p}: {err.strerror}") from None
+    size = os.fstat(f.fileno()).st_size
+    head = f.read(len(MAGIC))
+    if head != MAGIC[:len(head)] or len(head) < len(MAGIC):
+        f.close()
+        if len(head) < len(MAGIC) and head == MAGIC[:len(head)]:
+            raise RecordingError(f"{p}: truncated inside the MCAP header ({size} bytes): no "
+                                 "message can be read")
+        raise RecordingError(f"{p}: not an MCAP file (its first bytes are not the MCAP magic)")
+    f.seek(0)
+    return p, f, size
+
+
+def _summary_reader(f: IO[bytes], size: int) -> tuple[SeekingReader, Any]:
+    """A seeking reader and the summary of a finished file; raises :class:`_NoSummaryError`."""
+    f.seek(max(0, size - len(MAGIC)))
+    if size < 2 * len(MAGIC) or f.read(len(MAGIC)) != MAGIC:
+        raise _NoSummaryError("the file does not end with the MCAP magic: it was not finished "
+                         "(the recorder was killed) or it was cut")
+    f.seek(0)
+    try:
+        reader = SeekingReader(f, validate_crcs=True)
+        summary = reader.get_summary()
+    except Exception as err:  # the mcap reader raises many kinds on damaged bytes
+        raise _NoSummaryError(f"its summary is damaged ({_reason(err)})") from None
+    if summary is None or summary.statistics is None:
+        raise _NoSummaryError("it has no summary section")
+    return reader, summary
+
+
+class _NoSummaryError(Exception):
+    """A file whose summary cannot be used: read it by a scan."""
+
+
+def _summary_info(p: Path, f: IO[bytes], size: int) -> Info:
+    reader, summary = _summary_reader(f, size)
+    header = reader.get_header()
+    stats = summary.statistics
+    info = Info(path=p, size=size, profile=header.profile, library=header.library,
+                message_count=stats.message_count, start_ns=stats.message_start_time,
+                end_ns=stats.message_end_time, chunks=len(summary.chunk_indexes))
+    for ci in summary.chunk_indexes:
+        name = ci.compression or "none"
+        info.compression[name] = info.compression.get(name, 0) + 1
+    for cid, ch in sorted(summary.channels.items()):
+        schema = summary.schemas.get(ch.schema_id)
+        info.topics.append(TopicInfo(ch.topic, schema.name if schema else "",
+                                     stats.channel_message_counts.get(cid, 0),
+                                     parse_qos_yaml(ch.metadata.get("offered_qos_profiles", ""))))
+    for record in reader.iter_metadata():
+        info.metadata[record.name] = dict(record.metadata)
+    return info
+
+
+class _Scan:
+    """A front-to-back pass over a file without (usable) summary: records up to the first
+    damaged one, whose offset and reason go into ``warnings``."""
+
+    def __init__(self, p: Path, f: IO[bytes], size: int, reason: str) -> None:
+        self.path, self.file, self.size = p, f, size
+        self.warnings = [f"{p.name}: {reason}; read by a scan from the start"]
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.header: Any = None
+        self.chunks = 0
+        self.compression: dict[str, int] = {}
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.ended = False  # DataEnd or Footer seen: every chunk was read
+
+    def records(self) -> Iterator[Any]:
+        """Top-level records, chunks kept whole (their content via :meth:`chunk_records`)."""
+        self.file.seek(0)
+        reader = StreamReader(self.file, skip_magic=False, emit_chunks=True,
+                              validate_crcs=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Chunk):
+                    self.chunks += 1
+                    name = record.compression or "none"
+                    self.compression[name] = self.compression.get(name, 0) + 1
+                elif isinstance(record, (DataEnd, Footer)):
+                    self.ended = True
+                elif isinstance(record, Metadata):
+                    self.metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Schema):
+                    self.schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    self.channels[record.id] = record
+                elif self.header is None and type(record).__name__ == "Header":
+                    self.header = record
+                yield record
+        except Exception as err:  # the mcap reader raises many kinds on a damaged tail
+            where = (f"the file ends inside a record (byte {self.file.tell()} of {self.size})"
+                     if isinstance(err, (EndOfFile, struct.error)) else _reason(err))
+            if self.ended:
+                self.warnings.append(f"{self.path.name}: the summary after the data is damaged "
+                                     f"({where}); every message was read")
+            else:
+                self.warnings.append(
+                    f"{self.path.name}: {where}; the messages after the last complete chunk "
+                    "are lost")
+
+    def chunk_records(self, chunk: Chunk) -> list[Any]:
+        try:
+            records = breakup_chunk(chunk, validate_crc=True)
+        except Exception as err:
+            self.warnings.append(f"{self.path.name}: a damaged chunk was skipped "
+                                 f"({_reason(err)})")
+            return []
+        for r in records:
+            if isinstance(r, Schema):
+                self.schemas[r.id] = r
+            elif isinstance(r, Channel):
+                self.channels[r.id] = r
+        return records
+
+
+def _reason(err: BaseException) -> str:
+    text = str(err) or type(err).__name__
+    return text if len(text) < 200 else text[:200] + "..."
+
+
+def read_info(path: str | Path) -> Info:
+    """Topics, types, counts, times, compression and metadata of a recording; from the summary,
+    or by a scan with a warning when the summary is missing (see the module docstring)."""
+    p, f, size = _open(path)
+    with f:
+        try:
+            return _summary_info(p, f, size)
+        except _NoSummaryError as err:
+            scan = _Scan(p, f, size, str(err))
+        counts: dict[int, int] = {}
+        start = end = None
+        for record in scan.records():
+            if not isinstance(record, Chunk):
+                continue
+            for r in scan.chunk_records(record):
+                if isinstance(r, Message):
+                    counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
+                    start = r.log_time if start is None else min(start, r.log_time)
+                    end = r.log_time if end is None else max(end, r.log_time)
+        if scan.header is None:
+            raise RecordingError(f"{p}: truncated inside the MCAP header ({size} bytes): no "
+                                 "message can be read")
+        info = Info(path=p, size=size, profile=scan.header.profile, library=scan.header.library,
+                    message_count=sum(counts.values()), start_ns=start or 0, end_ns=end or 0,
+                    chunks=scan.chunks, compression=scan.compression, metadata=scan.metadata,
+                    complete=False, warnings=scan.warnings)
+        for cid, ch in sorted(scan.channels.items()):
+            schema = scan.schemas.get(ch.schema_id)
+            info.topics.append(TopicInfo(ch.topic, schema.name if schema else "",
+                                         counts.get(cid, 0),
+                                         parse_qos_yaml(ch.metadata.get("offered_qos_profiles",
+                                                                        ""))))
+        return info
+
+
+def read_messages(path: str | Path, topics: Sequence[str] | None = None,
+                  start_ns: int | None = None, end_ns: int | None = None,
+                  warnings: list[str] | None = None) -> Iterator[RecordedMessage]:
+    """The messages of ``topics`` (None: all) with ``start_ns <= log_time < end_ns``, in log
+    time order. Problems (a scan instead of the summary, a damaged tail) are appended to
+    ``warnings``; a file that cannot be read at all raises :class:`RecordingError`.
+
+    On a scan the order is log time within a window: a message is released once a chunk starting
+    after it has been read (the recorder's chunks overlap in log time only by the few messages it
+    had in its queues)."""
+    p, f, size = _open(path)
+    want = None if topics is None else set(topics)
+    with f:
+        try:
+            reader, summary = _summary_reader(f, size)
+        except _NoSummaryError as err:
+            yield from _scan_messages(p, f, size, str(err), want, start_ns, end_ns, warnings)
+            return
+        qos = {cid: parse_qos_yaml(ch.metadata.get("offered_qos_profiles", ""))
+               for cid, ch in summary.channels.items()}
+        try:
+            for schema, channel, message in reader.iter_messages(
+                    topics=None if want is None else list(want), start_time=start_ns,
+                    end_time=end_ns, log_time_order=True):
+                yield RecordedMessage(channel.topic, schema.name if schema else "",
+                                      message.log_time, message.publish_time, message.data,
+                                      channel.id, qos.get(channel.id, []))
+        except (McapError, zlib.error, struct.error, EOFError, ValueError, KeyError) as err:
+            raise RecordingError(f"{p}: damaged data: {_reason(err)}") from None
+
+
+def _scan_messages(p: Path, f: IO[bytes], size: int, reason: str, want: set[str] | None,
+                   start_ns: int | None, end_ns: int | None,
+                   warnings: list[str] | None) -> Iterator[RecordedMessage]:
+    scan = _Scan(p, f, size, reason)
+    heap: list[tuple[int, int, RecordedMessage]] = []
+    n = 0
+    for record in scan.records():
+        if not isinstance(record, Chunk):
+            continue
+        for r in scan.chunk_records(record):
+            if not isinstance(r, Message):
+                continue
+            ch = scan.channels.get(r.channel_id)
+            if ch is None or (want is not None and ch.topic not in want):
+                continue
+            if (start_ns is not None and r.log_time < start_ns) or (
+                    end_ns is not None and r.log_time >= end_ns):
+                continue
+            schema = scan.schemas.get(ch.schema_id)
+            msg = RecordedMessage(ch.topic, schema.name if schema else "", r.log_time,
+                                  r.publish_time, r.data, ch.id,
+                                  parse_qos_yaml(ch.metadata.get("offered_qos_profiles", "")))
+            heapq.heappush(heap, (r.log_time, n, msg))
+            n += 1
+        while heap and heap[0][0] < record.message_start_time:
+            yield heapq.heappop(heap)[2]
+    if scan.header is None:
+        raise RecordingError(f"{p}: truncated inside the MCAP header ({size} bytes): no "
+                             "message can be read")
+    while heap:
+        yield heapq.heappop(heap)[2]
+    if warnings is not None:
+        warnings.extend(scan.warnings)
+

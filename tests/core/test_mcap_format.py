@@ -1,0 +1,291 @@
+"""The MCAP files of omni_bringup.mcap_io, read back by independent readers (no DDS).
+
+Every omni_msgs type, tf2_msgs and the standard types the stack publishes are filled field by
+field, serialised by rclpy (real CDR), written by :class:`McapWriter`, and read back by
+``rosbags`` with a typestore that starts EMPTY and learns every type from the file's own
+definitions, and by the ``mcap`` reader with the ``mcap_ros2`` decoder. A file cut at many
+offsets gives a clear error or a partial read with a warning, from the API and the CLI.
+"""
+
+from __future__ import annotations
+
+import io
+import random
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+
+from omni_bringup import mcap_io
+from omni_runtime.messages import fill_message, message_types
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _types() -> list[type]:
+    import diagnostic_msgs.msg
+    import geometry_msgs.msg
+    import nav_msgs.msg
+    import rosgraph_msgs.msg
+    import sensor_msgs.msg
+    import visualization_msgs.msg
+
+    return [*message_types("omni_msgs"), *message_types("tf2_msgs"), nav_msgs.msg.Odometry,
+            sensor_msgs.msg.Image, sensor_msgs.msg.JointState, rosgraph_msgs.msg.Clock,
+            diagnostic_msgs.msg.DiagnosticArray, visualization_msgs.msg.MarkerArray,
+            geometry_msgs.msg.PoseWithCovarianceStamped, geometry_msgs.msg.TwistStamped]
+
+
+def _type_name(cls: type) -> str:
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+LATCHED = {"history": "keep_last", "depth": 1, "reliability": "reliable",
+           "durability": "transient_local"}
+SENSOR = {"history": "keep_last", "depth": 5, "reliability": "best_effort",
+          "durability": "volatile", "deadline": 2_500_000_000}
+
+
+def _write(path: Path, per_type: int = 3, chunk_size: int = 16_000,
+           compression: str = "zstd") -> tuple[dict[str, list[Any]], dict[str, list[bytes]]]:
+    """Filled messages of every type, and the CDR bytes written, per topic."""
+    rng = random.Random(7)
+    sent: dict[str, list[Any]] = {}
+    cdr: dict[str, list[bytes]] = {}
+    writer = mcap_io.McapWriter(path, compression=compression, chunk_size=chunk_size)
+    writer.add_metadata(mcap_io.METADATA_NAME, {"seed": "7", "git_revision": "abc"})
+    t = 1_000_000_000
+    for k, cls in enumerate(_types()):
+        topic = f"/test/{cls.__name__}"
+        cid = writer.channel(topic, _type_name(cls), mcap_io.qos_yaml([LATCHED if k % 2
+                                                                       else SENSOR]))
+        for _ in range(per_type):
+            data = serialize_message(fill_message(cls, rng))
+            # what the CDR carries (rclpy turns an int put in a byte field into another value)
+            sent.setdefault(topic, []).append(deserialize_message(data, cls))
+            cdr.setdefault(topic, []).append(data)
+            t += 1_000_000
+            writer.write(cid, data, t)
+    writer.close()
+    return sent, cdr
+
+
+def _same(ros_msg: Any, other: Any, where: str = "") -> None:
+    """An rclpy message and a rosbags (or mcap_ros2) one hold the same values, field by field."""
+    if hasattr(ros_msg, "get_fields_and_field_types"):
+        for name in ros_msg.get_fields_and_field_types():
+            _same(getattr(ros_msg, name), getattr(other, name), f"{where}.{name}")
+        return
+    if isinstance(ros_msg, bytes) and isinstance(other, int):  # a byte field: rclpy b"N", 78
+        assert ros_msg == bytes([other]), where
+        return
+    if not isinstance(ros_msg, str) and hasattr(ros_msg, "__len__"):  # arrays, bytes
+        mine, theirs = list(ros_msg), list(other)
+        assert len(mine) == len(theirs), where
+        for i, (a, b) in enumerate(zip(mine, theirs, strict=True)):
+            _same(a, b, f"{where}[{i}]")
+        return
+    assert ros_msg == other, f"{where}: {ros_msg!r} != {other!r}"
+
+
+def test_definitions_name_every_nested_type_once() -> None:
+    text = mcap_io.message_definition("nav_msgs/msg/Odometry")
+    nested = [line[5:] for line in text.splitlines() if line.startswith("MSG: ")]
+    assert nested == ["std_msgs/Header", "builtin_interfaces/Time",
+                      "geometry_msgs/PoseWithCovariance", "geometry_msgs/Pose",
+                      "geometry_msgs/Point", "geometry_msgs/Quaternion",
+                      "geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist",
+                      "geometry_msgs/Vector3"]
+    assert text.startswith("# This represents an estimate of a position")
+    assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
+    assert mcap_io.stamped_type(text)
+    assert not mcap_io.stamped_type(mcap_io.message_definition("tf2_msgs/msg/TFMessage"))
+    with pytest.raises(mcap_io.RecordingError, match="no definition of omni_msgs/msg/Nope"):
+        mcap_io.message_definition("omni_msgs/msg/Nope")
+
+
+def test_every_type_reads_back_in_rosbags_from_the_file_alone(tmp_path: Path) -> None:
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    path = tmp_path / "all.mcap"
+    sent, _cdr = _write(path)
+    info = mcap_io.read_info(path)
+    assert info.complete and not info.warnings
+    assert info.profile == "ros2" and info.chunks > 1 and info.compression == {"zstd": info.chunks}
+    assert {t.topic: t.count for t in info.topics} == {k: 3 for k in sent}
+    assert info.metadata["omni_soccer"] == {"seed": "7", "git_revision": "abc"}
+    # a typestore with nothing in it learns every type from the schemas of the file
+    store = get_typestore(Stores.EMPTY)
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    for schema in summary.schemas.values():
+        assert schema.encoding == "ros2msg"
+        sections = schema.data.decode().split("\n" + "=" * 80 + "\n")
+        types = get_types_from_msg(sections[0], schema.name)
+        for section in sections[1:]:
+            header, _, body = section.partition("\n")
+            assert header.startswith("MSG: ")
+            types.update(get_types_from_msg(body, header[5:]))
+        store.register(types)
+    got: dict[str, list[Any]] = {}
+    for m in mcap_io.read_messages(path):
+        got.setdefault(m.topic, []).append(store.deserialize_cdr(m.data, m.type))
+    assert set(got) == set(sent)
+    for topic, msgs in sent.items():
+        for mine, theirs in zip(msgs, got[topic], strict=True):
+            _same(mine, theirs, topic)
+
+
+def test_rosbags_anyreader_and_mcap_ros2_read_every_message(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability, QosReliability
+
+    path = tmp_path / "all.mcap"
+    sent, _cdr = _write(path, compression="lz4")
+    n = 0
+    with AnyReader([path]) as reader:
+        for conn in reader.connections:
+            qos = conn.ext.offered_qos_profiles[0]  # type: ignore[union-attr]
+            latched = qos.durability == QosDurability.TRANSIENT_LOCAL
+            assert qos.reliability == (QosReliability.RELIABLE if latched
+                                       else QosReliability.BEST_EFFORT), conn.topic
+            if not latched:
+                assert (qos.deadline.sec, qos.deadline.nsec) == (2, 500_000_000)
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            n += 1
+    assert n == sum(len(v) for v in sent.values())
+    with open(path, "rb") as f:
+        decoded = list(make_reader(f, decoder_factories=[DecoderFactory()])
+                       .iter_decoded_messages())
+    assert len(decoded) == n
+    by_topic: dict[str, list[Any]] = {}
+    for _s, channel, _m, msg in decoded:
+        by_topic.setdefault(channel.topic, []).append(msg)
+    for topic, msgs in sent.items():
+        for mine, theirs in zip(msgs, by_topic[topic], strict=True):
+            _same(mine, theirs, topic)
+
+
+def test_publish_time_is_the_header_stamp_log_time_the_reception(tmp_path: Path) -> None:
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from tf2_msgs.msg import TFMessage
+
+    path = tmp_path / "t.mcap"
+    writer = mcap_io.McapWriter(path, compression="none")
+    qos = mcap_io.qos_yaml([SENSOR])
+    js = writer.channel("/js", "sensor_msgs/msg/JointState", qos)
+    clock = writer.channel("/clock", "rosgraph_msgs/msg/Clock", qos)
+    tf = writer.channel("/tf", "tf2_msgs/msg/TFMessage", qos)
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
+    writer.write(js, serialize_message(msg), 99_000_000_000)
+    c = Clock()
+    c.clock.sec = 3
+    writer.write(clock, serialize_message(c), 99_000_000_001)
+    writer.write(tf, serialize_message(TFMessage()), 99_000_000_002)
+    writer.close()
+    times = {m.topic: (m.log_time, m.publish_time) for m in mcap_io.read_messages(path)}
+    assert times == {"/js": (99_000_000_000, 12_000_000_345),
+                     "/clock": (99_000_000_001, 3_000_000_000),
+                     "/tf": (99_000_000_002, 99_000_000_002)}
+
+
+def _cut_points(data: bytes) -> dict[str, int]:
+    """Offsets inside the magic, the header, the first and a middle chunk, the summary, the
+    footer."""
+    from mcap.records import Chunk, Footer
+    from mcap.stream_reader import StreamReader
+
+    starts: dict[str, list[int]] = {"chunk": [], "footer": [], "summary": []}
+    stream = io.BytesIO(data)
+    reader = StreamReader(stream, skip_magic=False, emit_chunks=True)
+    last = 0
+    for record in reader.records:
+        if isinstance(record, Chunk):
+            starts["chunk"].append(last)
+        elif isinstance(record, Footer):
+            starts["footer"].append(last)
+        last = stream.tell()
+    chunks = starts["chunk"]
+    mid = chunks[len(chunks) // 2]
+    return {"magic": 5, "header": 12, "first chunk": chunks[0] + 40,
+            "middle chunk": mid + 50, "between chunks": mid,
+            "summary": starts["footer"][0] - 200, "footer": starts["footer"][0] + 10,
+            "closing magic": len(data) - 3}
+
+
+def test_a_cut_file_gives_an_error_or_a_partial_read_with_a_warning(tmp_path: Path) -> None:
+    path = tmp_path / "all.mcap"
+    sent, cdr = _write(path, per_type=6, chunk_size=8_000)
+    total = sum(len(v) for v in sent.values())
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    seen = {}
+    for where, offset in _cut_points(data).items():
+        cut.write_bytes(data[:offset])
+        if where in ("magic", "header"):
+            with pytest.raises(mcap_io.RecordingError, match="truncated inside the MCAP header"):
+                mcap_io.read_info(cut)
+            with pytest.raises(mcap_io.RecordingError, match="truncated inside the MCAP header"):
+                list(mcap_io.read_messages(cut))
+            continue
+        info = mcap_io.read_info(cut)
+        warnings: list[str] = []
+        msgs = list(mcap_io.read_messages(cut, warnings=warnings))
+        assert not info.complete and info.warnings, where
+        assert "does not end with the MCAP magic" in info.warnings[0]
+        assert warnings == info.warnings
+        assert len(msgs) == info.message_count == sum(t.count for t in info.topics)
+        seen[where] = len(msgs)
+        # what is read is intact and in log time order
+        assert [m.log_time for m in msgs] == sorted(m.log_time for m in msgs)
+        for m in msgs:
+            assert m.data in cdr[m.topic], where
+    assert seen["first chunk"] == 0
+    assert 0 < seen["between chunks"] == seen["middle chunk"] < total
+    assert seen["summary"] == seen["footer"] == seen["closing magic"] == total
+    not_mcap = tmp_path / "x.mcap"
+    not_mcap.write_bytes(b"PK\x03\x04 a zip file, not a recording")
+    with pytest.raises(mcap_io.RecordingError, match="not an MCAP file"):
+        mcap_io.read_info(not_mcap)
+    with pytest.raises(mcap_io.RecordingError, match="cannot open"):
+        mcap_io.read_info(tmp_path / "missing.mcap")
+
+
+def test_omni_replay_info_on_cut_files_exits_cleanly(tmp_path: Path) -> None:
+    path = tmp_path / "all.mcap"
+    sent, _cdr = _write(path, per_type=6, chunk_size=8_000)
+    data = path.read_bytes()
+    points = _cut_points(data)
+
+    def info(p: Path) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "omni_bringup.replay", "info", str(p)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=60)
+
+    whole = info(path)
+    assert whole.returncode == 0, whole.stderr
+    assert "Messages:" in whole.stdout and f"{sum(len(v) for v in sent.values())}" in whole.stdout
+    assert "/test/Odometry" in whole.stdout and "nav_msgs/msg/Odometry" in whole.stdout
+    assert whole.stderr == ""
+    for where in ("header", "middle chunk", "footer"):
+        cut = tmp_path / f"cut_{where.replace(' ', '_')}.mcap"
+        cut.write_bytes(data[:points[where]])
+        proc = info(cut)
+        assert "Traceback" not in proc.stderr, proc.stderr
+        if where == "header":
+            assert proc.returncode == 1
+            assert "truncated inside the MCAP header" in proc.stderr
+        else:
+            assert proc.returncode == 0, proc.stderr
+            assert "warning:" in proc.stderr and "read by a scan" in proc.stderr
+            assert "Messages:" in proc.stdout
