@@ -233,8 +233,9 @@ class CatchBall(Behaviour):
             return Result.SUCCESS, Action(Motion("stop"))
         if view.ball is None:
             return Result.FAILURE, Action(Motion("stop"))
+        ball = view.ball
         x, y, th = view.pose
-        d = _dist(view.ball, (x, y))
+        d = _dist(ball, (x, y))
         lead = min(self.lead_max, d / 1.5)
         f = view.field
         bx = max(-f.half_length, min(f.half_length, view.ball[0] + view.ball_velocity[0] * lead))
@@ -242,8 +243,8 @@ class CatchBall(Behaviour):
         direction = _angle((x, y), (bx, by))
         _, heading = head_towards(th, direction, view.heads)
         reach = ROBOT_RADIUS + f.ball_radius
-        holder = min(view.opponents, key=lambda o: _dist(o, view.ball), default=None)
-        if holder is not None and _dist(holder, view.ball) < BALL_AT_ROBOT:
+        holder = min(view.opponents, key=lambda o: _dist(o, ball), default=None)
+        if holder is not None and _dist(holder, ball) < BALL_AT_ROBOT:
             return Result.RUNNING, Action(self._tackle(view, holder, (bx, by), heading))
         if d > reach + 0.4:  # far: run to a point short of the ball, turning the head to it
             tx, ty = bx - (reach + 0.05) * math.cos(direction), by - (reach + 0.05) * math.sin(

@@ -87,7 +87,10 @@ def _shot(ros: RosHarness, sim: Any, keeper: bool) -> list[Any]:
 def test_the_keeper_stops_a_straight_shot(ros: RosHarness) -> None:
     sim = _start(ros, {"/cyan/r1": (-5.55, -0.2, 0.0)}, ball=(2.0, 2.0))
     goals = _shot(ros, sim, keeper=True)
-    assert goals == [], "the shot went in past the keeper"
+    # the keeper may clear the ball the length of the field into the other goal (seen): only a
+    # goal against cyan is a failure
+    conceded = [g for g in goals if g.team == RefereeCommand.TEAM_MAGENTA]
+    assert conceded == [], "the shot went in past the keeper"
     assert sim.world.ball_state()[0] > -FIELD_HALF, sim.world.ball_state()
 
 
