@@ -32,19 +32,30 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--matches", type=int, default=10)
     ap.add_argument("--duration", type=float, default=120.0, help="sim s per game")
-    ap.add_argument("--domain-id", type=int, default=92)
+    ap.add_argument("--domain-id", type=int, default=5)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--timeout", type=float, default=None,
+                    help="wall s per game at most (default 8 x the game + 120 s)")
     a = ap.parse_args(argv)
-    timeout = a.duration * 8.0 + 120.0
-    games = [play("per-robot", seed, a.domain_id, a.duration, timeout, "baseline")
-             for seed in range(1, a.matches + 1)]
-    one = play("per-robot", 1, a.domain_id, a.duration, timeout, "baseline", heads=1)
-    three = games[0]
-    diffs = [g["score"]["cyan"] - g["score"]["magenta"] for g in games]
+    timeout = a.timeout or a.duration * 8.0 + 120.0
+
+    def game(seed: int, heads: int = 3) -> dict[str, Any]:
+        g = play("per-robot", seed, a.domain_id, a.duration, timeout, "baseline", heads=heads)
+        # each game as it ends (on stderr, so --json stays clean): a cut run keeps its figures
+        print(f"[bench_team] seed {seed} heads {heads}: cyan {g['score']['cyan']} : "
+              f"{g['score']['magenta']} magenta, cyan rpm {mean_rpm(g, 'cyan'):.2f}, "
+              f"{g['real_time_factor']:.2f}x real time", file=sys.stderr, flush=True)
+        return g
 
     def mean_rpm(game: dict[str, Any], team: str) -> float:
         values = [v for k, v in game["rotations_per_minute"].items() if k.startswith(team)]
         return statistics.fmean(values) if values else float("nan")
+
+    # seed 1 with three heads and with one first: the head comparison is in after two games
+    three = game(1)
+    one = game(1, heads=1)
+    games = [three] + [game(seed) for seed in range(2, a.matches + 1)]
+    diffs = [g["score"]["cyan"] - g["score"]["magenta"] for g in games]
 
     figures: dict[str, Any] = {
         "games": [{"seed": i + 1, **g["score"]} for i, g in enumerate(games)],

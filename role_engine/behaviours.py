@@ -24,7 +24,7 @@ from dataclasses import field as dataclass_field
 from enum import Enum
 from typing import Any
 
-from omni_kicker.heads import choose_head, pass_power
+from omni_kicker.heads import choose_head, head_angles, pass_power
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime.field import FieldGeometry
 from role_engine.trajectory import Obstacle
@@ -50,6 +50,7 @@ __all__ = [
     "ShootToGoal",
     "View",
     "head_towards",
+    "holding_heading",
 ]
 
 Point = tuple[float, float]
@@ -107,6 +108,7 @@ class View:
     ball: Point | None = None
     ball_velocity: Point = (0.0, 0.0)
     has_ball: bool = False
+    ball_head: int | None = None  # the head holding the ball (KickerState.ball_head), if known
     teammates: dict[str, Point] = dataclass_field(default_factory=dict)
     opponents: tuple[Point, ...] = ()
     motion_reached: bool = False  # the control module reports REACHED for the current goal
@@ -137,6 +139,18 @@ def head_towards(heading: float, direction: float, heads: int = HEADS_THREE
     one up to 180 deg (chapter 6)."""
     choice = choose_head(heading, direction, heads)
     return choice.head, choice.heading
+
+
+def holding_heading(view: View, direction: float) -> float:
+    """The heading that puts the head holding the ball onto the field ``direction``: the kicker
+    kicks with the head that has the ball (omni_kicker.heads.KickSequence), and a ball is carried
+    only by a head that leads. Without a known holding head (or one the robot may not use): the
+    head nearest to ``direction`` (:func:`head_towards`)."""
+    th = view.pose[2]
+    head = view.ball_head
+    if head is None or not 0 <= head < len(head_angles(view.heads)):
+        return head_towards(th, direction, view.heads)[1]
+    return choose_head(th, direction, view.heads, usable=(head,)).heading
 
 
 def facing(view: View, point: Point | None) -> float | None:
@@ -288,14 +302,16 @@ class DribbleBall(Behaviour):
         if not view.has_ball:
             return Result.FAILURE, Action(Motion("stop"))
         goal = self.target or view.opponent_goal
-        x, y, th = view.pose
+        x, y, _ = view.pose
         d = _dist(goal, (x, y))
         if d <= self.distance:
             return Result.SUCCESS, Action(Motion("stop"))
         ux, uy = (goal[0] - x) / d, (goal[1] - y) / d
         step = min(1.5, d - self.distance + 0.2)
+        # the holding head leads, so the ball is pushed, not left behind
+        heading = holding_heading(view, math.atan2(uy, ux))
         return Result.RUNNING, Action(Motion("point", ((x + ux * step, y + uy * step),),
-                                             heading=th, max_speed=self.max_speed,
+                                             heading=heading, max_speed=self.max_speed,
                                              max_omega=1.5))
 
 
@@ -321,7 +337,7 @@ class _KickBehaviour(Behaviour):
         if not view.has_ball:
             return Result.FAILURE, Action(Motion("stop"))
         direction = self.direction(view)
-        _, heading = head_towards(view.pose[2], direction, view.heads)
+        heading = holding_heading(view, direction)
         x, y, _ = view.pose
         return Result.RUNNING, Action(Motion("point", ((x, y),), heading=heading, max_omega=1.5),
                                       Kick(direction, self.power, self.mode))
@@ -331,16 +347,27 @@ class ShootToGoal(_KickBehaviour):
     """Kick at the opponent goal, aiming at the side the nearest opponent leaves open."""
 
     name = "ShootToGoal"
+    side_switch = 0.15  # m: the keeper must be this far past the centre to switch the aim side
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._side = 0.0  # +1 / -1: the goal side aimed at; 0: the centre (no keeper)
 
     def direction(self, view: View) -> float:
+        """The aim keeps its side until the keeper is clearly on it (``side_switch``): a keeper
+        standing on the centre line would flip the aim, and the kicker's request with it, each
+        tick, and the holding head would never settle on either side."""
         gx, _ = view.opponent_goal
         half = view.field.goal_width / 2.0 - 0.25
         x, y, _ = view.pose
         keeper = min(view.opponents, key=lambda o: _dist(o, (gx, 0.0)), default=None)
-        aim_y = 0.0
-        if keeper is not None and _dist(keeper, (gx, 0.0)) < 1.5:
-            aim_y = -half if keeper[1] > 0 else half
-        return _angle((x, y), (gx, aim_y))
+        if keeper is None or _dist(keeper, (gx, 0.0)) >= 1.5:
+            self._side = 0.0
+        elif self._side == 0.0:
+            self._side = -1.0 if keeper[1] > 0 else 1.0
+        elif keeper[1] * self._side > self.side_switch:  # the keeper moved over to our side
+            self._side = -self._side
+        return _angle((x, y), (gx, self._side * half))
 
 
 class Pass(_KickBehaviour):

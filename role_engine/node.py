@@ -164,6 +164,8 @@ class RoleEngineNode(OmniNode):
             t=t, pose=self._pose, field=self.field, attack_sign=self._attack_sign, ball=ball,
             ball_velocity=(msg.ball.velocity.x, msg.ball.velocity.y),
             has_ball=k is not None and k.ball_head != KickerState.NO_HEAD,
+            ball_head=k.ball_head if k is not None and k.ball_head != KickerState.NO_HEAD
+            else None,
             teammates={r.name: (r.x, r.y) for r in msg.robots
                        if r.active and r.name != self.robot},
             opponents=tuple((o.position.x, o.position.y) for o in msg.opponents),

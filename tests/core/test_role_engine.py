@@ -12,9 +12,11 @@ from role_engine.behaviours import (
     Action,
     Block,
     CatchBall,
+    DribbleBall,
     KeepGoal,
     Pass,
     Result,
+    ShootToGoal,
     View,
     head_towards,
 )
@@ -258,3 +260,38 @@ def test_catch_ball_charges_a_ball_an_opponent_holds_and_leads_a_rolling_one() -
     _, action = CatchBall().tick(rolling)
     (_, y), = action.motion.waypoints  # type: ignore[union-attr]
     assert 0.3 < y <= 0.5  # met 0.5 s ahead
+
+
+def test_the_head_holding_the_ball_leads_the_dribble_and_aims_the_shot() -> None:
+    third = 2.0 * math.pi / 3.0
+    held = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True,
+                ball_head=1)
+    _, dribble = DribbleBall(distance=3.0).tick(held)
+    assert dribble.motion is not None and dribble.motion.heading is not None
+    assert abs(wrap_angle(dribble.motion.heading + third)) < 1e-9  # head 1 points at +x
+    _, shot = ShootToGoal().tick(held)
+    assert shot.kick is not None and shot.motion is not None and shot.motion.heading is not None
+    assert abs(wrap_angle(shot.motion.heading + third - shot.kick.direction)) < 1e-9
+    # unknown holder, or a head the robot may not use: the nearest head (here the front)
+    for view in (View(**{**held.__dict__, "ball_head": None}),
+                 View(**{**held.__dict__, "ball_head": 2, "heads": HEADS_ONE})):
+        _, shot = ShootToGoal().tick(view)
+        assert shot.kick is not None and shot.motion is not None
+        assert shot.motion.heading is not None
+        assert abs(wrap_angle(shot.motion.heading - shot.kick.direction)) < 1e-9
+
+
+def test_the_shot_keeps_its_goal_side_until_the_keeper_is_clearly_on_it() -> None:
+    shoot = ShootToGoal()
+    base = View(t=0.0, pose=(2.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True)
+    half = FIELD.goal_width / 2.0 - 0.25
+
+    def aim_y(keeper_y: float) -> float:
+        d = shoot.direction(View(**{**base.__dict__, "opponents": ((5.8, keeper_y),)}))
+        return (FIELD.half_length - 2.0) * math.tan(d)
+
+    assert abs(aim_y(0.05) + half) < 1e-9  # keeper a little left: the right side
+    assert abs(aim_y(-0.05) + half) < 1e-9  # a jitter over the centre does not flip it
+    assert abs(aim_y(-0.10) + half) < 1e-9
+    assert abs(aim_y(-0.20) - half) < 1e-9  # clearly over: the other side
+    assert abs(aim_y(0.10) - half) < 1e-9
