@@ -240,8 +240,10 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
 
     lineup = default_robots()
     names = [f"/{s.key}" for s in lineup]
+    # lockstep_timeout: on a loaded machine (seen: load 20 on 2 cores) a robot's stack took over
+    # 2 s for a tick, the tick closed without its command and the game was no longer the same
     specs = [sim_spec(names, [s.pose for s in lineup], seed, half_length=max(duration, 1.0),
-                      markers_rate=0.0, lockstep_timeout=2.0)]
+                      markers_rate=0.0, lockstep_timeout=10.0)]
     for ns, spec in zip(names, lineup, strict=True):
         specs += robot_stack(ns, spec.pose, play=True, heads=heads)
     specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table="full")
