@@ -10,6 +10,12 @@ clock jumps), service and client handles (the parameter services among them), gu
 waitables (QoS event handlers) and tasks/coroutines created with ``create_task`` or returned by
 ``async`` callbacks.
 
+QoS event handlers (rclpy gives every publisher and subscription two, for incompatible QoS and
+incompatible types: about 80 in one robot's process) are looked at every ``_EVENT_PERIOD`` wall
+seconds instead of every round: they only report misconfigurations, and adding and checking them
+in Python each round cost more than a whole lockstep hop. Their events stay set until taken, so
+none is lost; it is served up to ``_EVENT_PERIOD`` (plus one wait) later.
+
 Callback groups are not consulted: every callback runs in the spinning thread, one at a time, which
 is what a mutually exclusive group guarantees anyway.
 """
@@ -17,10 +23,12 @@ is what a mutually exclusive group guarantees anyway.
 from __future__ import annotations
 
 import inspect
+import time
 from collections.abc import Callable, Coroutine
 from typing import Any
 
 from rclpy.client import Client
+from rclpy.event_handler import EventHandler
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.guard_condition import GuardCondition
@@ -36,6 +44,8 @@ __all__ = ["LeanExecutor"]
 
 # Messages taken from one subscription per round before moving on (keeps rounds fair).
 _MAX_TAKE = 16
+# Wall seconds between two rounds that include the QoS event handlers (module docstring).
+_EVENT_PERIOD = 0.25
 
 
 class LeanExecutor(Executor):
@@ -51,6 +61,9 @@ class LeanExecutor(Executor):
         self._services: list[Service] = []
         self._guards: list[GuardCondition] = []
         self._waitables: list[Waitable] = []
+        self._events: list[EventHandler] = []
+        self._events_due = 0.0  # time.monotonic() of the next round with the event handlers
+        self._ready_waitables: list[Waitable] = []  # those added to this round's wait set
         self._sub_by_ptr: dict[int, Subscription] = {}
         self._timer_by_ptr: dict[int, Timer] = {}
         self._client_by_ptr: dict[int, Client] = {}
@@ -75,11 +88,13 @@ class LeanExecutor(Executor):
         self._clients = [c for n in nodes for c in n.clients]
         self._services = [s for n in nodes for s in n.services]
         self._guards = [g for n in nodes for g in n.guards]
-        self._waitables = [w for n in nodes for w in n.waitables]
+        waitables = [w for n in nodes for w in n.waitables]
+        self._events = [w for w in waitables if isinstance(w, EventHandler)]
+        self._waitables = [w for w in waitables if not isinstance(w, EventHandler)]
         own = [g for g in (self._guard, self._sigint_gc) if g is not None]
         counts = [len(self._subs), len(self._guards) + len(own), len(self._timers),
                   len(self._clients), len(self._services), 0]
-        for waitable in self._waitables:
+        for waitable in (*self._waitables, *self._events):
             n = waitable.get_num_entities()
             counts[0] += n.num_subscriptions
             counts[1] += n.num_guard_conditions
@@ -112,8 +127,14 @@ class LeanExecutor(Executor):
             ws.add_guard_condition(g.handle)
         for g in self._own:
             ws.add_guard_condition(g.handle)
-        for w in self._waitables:
+        waitables = self._waitables
+        now = time.monotonic()
+        if self._events and now >= self._events_due:
+            self._events_due = now + _EVENT_PERIOD
+            waitables = [*waitables, *self._events]
+        for w in waitables:
             w.add_to_wait_set(ws)
+        self._ready_waitables = waitables
 
     # -- running --------------------------------------------------------------------------
     def _call(self, callback: Callable[..., Any], *args: Any) -> None:
@@ -191,7 +212,7 @@ class LeanExecutor(Executor):
             cli = self._client_by_ptr.get(ptr)
             if cli is not None:
                 self._receive(cli)
-        for waitable in self._waitables:
+        for waitable in self._ready_waitables:
             if waitable.is_ready(ws):
                 data = waitable.take_data()
                 for future in waitable._futures:

@@ -1,10 +1,13 @@
-"""LeanExecutor serves subscriptions, sim-time timers, services, guard conditions and coroutines."""
+"""LeanExecutor serves subscriptions, sim-time timers, services, guard conditions, coroutines and
+QoS event handlers."""
 
 from __future__ import annotations
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
@@ -68,3 +71,19 @@ def test_guard_condition_and_entities_created_while_spinning(ros: RosHarness) ->
     ros.wait_for_subscribers(pub)
     pub.publish(String(data="x"))
     ros.spin_until(lambda: got == ["x"], what="a message on a late subscription")
+
+
+def test_qos_event_handlers_are_served(ros: RosHarness) -> None:
+    """The event handlers, looked at every _EVENT_PERIOD instead of every round, still fire:
+    a best-effort publisher meets a reliable subscription -> incompatible QoS on both sides."""
+    seen: list[str] = []
+    ros.io.create_subscription(
+        String, "/mismatch", lambda m: None, qos.COMMAND,
+        event_callbacks=SubscriptionEventCallbacks(
+            incompatible_qos=lambda info: seen.append("subscription")))
+    ros.io.create_publisher(
+        String, "/mismatch", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+        event_callbacks=PublisherEventCallbacks(
+            incompatible_qos=lambda info: seen.append("publisher")))
+    ros.spin_until(lambda: sorted(set(seen)) == ["publisher", "subscription"],
+                   what="both incompatible-QoS callbacks", status=lambda: f"seen {seen}")

@@ -1,0 +1,297 @@
+"""Speed and footprint of the whole 4v4 match (issue 7 "Targets"): real-time factor, CPU, memory.
+
+Run from the repository root::
+
+    python bench/bench_match.py [--duration 20] [--grouping per-robot per-node single]
+                                [--seed 1] [--domain-id 96] [--json]
+
+For each grouping it plays the full match with :func:`omni_bringup.match.play`: both teams' whole
+stacks (cyan the full role table, magenta the baseline), eight omni-cameras, lockstep, for
+``--duration`` s of sim time. Meanwhile a sampler thread walks ``/proc`` every ``--interval`` s
+for every descendant process of this one (the supervisor's children and anything they start) and
+keeps, per process, the newest ``utime + stime`` (``/proc/<pid>/stat``), ``VmHWM`` and the
+process group from its command line (``--group NAME``: ``sim``, ``cyan/r1``, ``cyan/central``
+..., or the node name in ``per-node``). This process's own CPU (the match observer) is counted as
+``observer``.
+
+Printed per grouping, as figures (no assertions):
+
+* real-time factor (sim s / wall s) and wall time. Wall figures depend on the machine's load; the
+  CPU figures do not, much: they are CPU seconds per simulated second.
+* CPU s per sim s per process kind (``sim``, ``robot`` = the 8 robot processes summed, ``team`` =
+  both teams' central processes, ``observer`` = this process) and in total; in ``per-node`` the
+  kinds are the node names (``vision``, ``localization`` ...) summed over robots; ``single`` has
+  one process. Two figures: ``steady``, between the first referee state after ``--warmup`` s of
+  sim time and the last one (a probe on ``/referee/state``, once a sim second, snapshots the
+  CPU counters), and ``all``, the whole run with start-up (imports, discovery, the bridge's start
+  settle) and shut-down.
+* peak memory: the largest sum of the descendants' resident sizes (``VmRSS``) seen at one sample
+  (the whole match's peak, to the sampling interval), and the sum of every process's own peak
+  (``VmHWM``), an upper bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+import threading
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+from omni_bringup.launcher import GROUPINGS
+
+_TICK = os.sysconf("SC_CLK_TCK")
+_GROUP = re.compile(r"--group\x00([^\x00]+)")
+OBSERVER = "observer"
+
+
+@dataclass
+class _Proc:
+    group: str
+    cpu: float = 0.0  # s, newest utime + stime
+    threads_cpu: float = 0.0  # s, of its threads but the main one (DDS, OpenCV, BLAS)
+    hwm_kb: int = 0
+
+
+def _own_cpu() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
+@dataclass
+class ProcessSampler:
+    """Samples every descendant of this process from ``/proc`` (module docstring)."""
+
+    interval: float = 0.25
+    procs: dict[int, _Proc] = field(default_factory=dict)
+    peak_rss_kb: int = 0
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+    _stop: threading.Event = field(default_factory=threading.Event)
+    _thread: threading.Thread | None = None
+    _own0: float = field(default_factory=_own_cpu)
+
+    @staticmethod
+    def _descendants() -> list[int]:
+        kids: dict[int, list[int]] = defaultdict(list)
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    with open(f"/proc/{entry}/stat", "rb") as f:
+                        stat = f.read()
+                except OSError:
+                    continue
+                kids[int(stat[stat.rindex(b")") + 2:].split()[1])].append(int(entry))
+        out, todo = [], [os.getpid()]
+        while todo:
+            for c in kids.get(todo.pop(), []):
+                out.append(c)
+                todo.append(c)
+        return out
+
+    @staticmethod
+    def _threads_cpu(pid: int) -> float:
+        total = 0
+        try:
+            tids = [t for t in os.listdir(f"/proc/{pid}/task") if t != str(pid)]
+        except OSError:
+            return 0.0
+        for tid in tids:
+            try:
+                with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
+                    stat = f.read()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(b")") + 2:].split()
+            total += int(fields[11]) + int(fields[12])
+        return total / _TICK
+
+    def sample(self) -> dict[str, float]:
+        """Read every descendant now; return the CPU seconds so far per group (and observer)."""
+        with self._lock:
+            rss_total = 0
+            for pid in self._descendants():
+                try:
+                    with open(f"/proc/{pid}/stat", "rb") as f:
+                        stat = f.read()
+                    with open(f"/proc/{pid}/status") as f:
+                        status = f.read()
+                    with open(f"/proc/{pid}/cmdline", "rb") as f:
+                        cmdline = f.read().decode(errors="replace")
+                except OSError:
+                    continue  # gone meanwhile: its last sample stays
+                fields = stat[stat.rindex(b")") + 2:].split()
+                cpu = (int(fields[11]) + int(fields[12])) / _TICK  # utime + stime
+                mem = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
+                rss_total += int(mem.get("VmRSS", "0 kB").split()[0])
+                proc = self.procs.setdefault(pid, _Proc("other"))
+                m = _GROUP.search(cmdline)  # not before the fork's exec
+                if m:
+                    proc.group = m.group(1)
+                proc.cpu = max(proc.cpu, cpu)
+                proc.threads_cpu = max(proc.threads_cpu, self._threads_cpu(pid))
+                proc.hwm_kb = max(proc.hwm_kb, int(mem.get("VmHWM", "0 kB").split()[0]))
+            self.peak_rss_kb = max(self.peak_rss_kb, rss_total)
+            out: dict[str, float] = defaultdict(float)
+            for p in self.procs.values():
+                out[p.group] += p.cpu
+            out[OBSERVER] = _own_cpu() - self._own0
+            return dict(out)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval):
+            self.sample()
+
+    def __enter__(self) -> ProcessSampler:
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+
+
+class SimTimeProbe:
+    """Own context in a thread: on every ``/referee/state`` (once a sim second) a snapshot of
+    the sampler's CPU counters, keyed by the state's sim time."""
+
+    def __init__(self, sampler: ProcessSampler, domain_id: int) -> None:
+        import rclpy
+        from omni_msgs.msg import RefereeState
+        from rclpy.context import Context
+        from rclpy.node import Node
+
+        from omni_runtime import qos
+        from omni_runtime.executor import LeanExecutor
+        from omni_runtime.node import stamp_to_sec
+
+        self.snapshots: list[tuple[float, dict[str, float]]] = []
+        self._context = Context()
+        rclpy.init(context=self._context, domain_id=domain_id)
+        self._node = Node("bench_match_probe", context=self._context)
+        self._executor = LeanExecutor(context=self._context)
+        self._executor.add_node(self._node)
+
+        def on_state(msg: Any) -> None:
+            t = stamp_to_sec(msg.header.stamp)
+            if not self.snapshots or t > self.snapshots[-1][0]:
+                self.snapshots.append((t, sampler.sample()))
+
+        self._node.create_subscription(RefereeState, "/referee/state", on_state, qos.LATCHED)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.1)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._node.destroy_node()
+        self._context.try_shutdown()
+
+
+def _kind(group: str, grouping: str) -> str:
+    """The process kind a group belongs to, for the per-kind sums."""
+    if group in (OBSERVER, "sim", "other"):
+        return group
+    if grouping == "per-node":
+        return group.rsplit("/", 1)[-1]  # cyan/r1/vision -> vision
+    if grouping == "single":
+        return "all"
+    return "team" if group.endswith("/central") else "robot"
+
+
+def _per_kind(cpu: dict[str, float], grouping: str, sim: float) -> dict[str, float]:
+    out: dict[str, float] = defaultdict(float)
+    for group, seconds in cpu.items():
+        out[_kind(group, grouping)] += seconds / sim
+    return dict(sorted(out.items())) | {"total": sum(out.values())}
+
+
+def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: float,
+          warmup: float) -> dict[str, Any]:
+    from omni_bringup.match import play
+
+    with ProcessSampler(interval=interval) as sampler:
+        probe = SimTimeProbe(sampler, domain_id)
+        try:
+            game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
+                        opponent="baseline")
+        finally:
+            probe.close()
+        final = sampler.sample()
+    sim = game["sim_seconds"]
+    snaps = [s for s in probe.snapshots if s[0] >= warmup]
+    steady: dict[str, float] = {}
+    if len(snaps) >= 2:
+        (t0, a), (t1, b) = snaps[0], snaps[-1]
+        steady = _per_kind({g: b.get(g, 0.0) - a.get(g, 0.0) for g in b}, grouping, t1 - t0)
+    by_group = {g: v / sim for g, v in sorted(final.items())}
+    return {
+        "grouping": grouping, "sim_seconds": sim, "wall_seconds": game["wall_seconds"],
+        "real_time_factor": game["real_time_factor"], "processes": len(sampler.procs),
+        "steady_span_s": snaps[-1][0] - snaps[0][0] if len(snaps) >= 2 else 0.0,
+        "cpu_per_sim_second_steady": steady,
+        "cpu_per_sim_second_all": _per_kind(final, grouping, sim),
+        "cpu_per_sim_second_by_group": by_group,
+        "peak_rss_mb": sampler.peak_rss_kb / 1024.0,
+        "sum_hwm_mb": sum(p.hwm_kb for p in sampler.procs.values()) / 1024.0,
+        "threads_cpu_per_sim_second": sum(p.threads_cpu for p in sampler.procs.values()) / sim,
+        "score": game["score"], "load_average": os.getloadavg(),
+    }
+
+
+def _print(r: dict[str, Any]) -> None:
+    print(f"\n{r['grouping']}: {r['sim_seconds']:.1f} s of sim in {r['wall_seconds']:.1f} s wall "
+          f"= {r['real_time_factor']:.2f}x real time ({r['processes']} processes; load "
+          f"average {r['load_average'][0]:.1f} at the end)")
+    steady, whole = r["cpu_per_sim_second_steady"], r["cpu_per_sim_second_all"]
+    print(f"  CPU s per sim s     steady ({r['steady_span_s']:.0f} sim s)   whole run")
+    for k in whole:
+        s = f"{steady[k]:8.3f}" if k in steady else "       -"
+        print(f"    {k:14s}    {s}            {whole[k]:8.3f}")
+    print(f"  of which in the processes' other threads than the main one (DDS, OpenCV): "
+          f"{r['threads_cpu_per_sim_second']:.3f} CPU s / sim s (whole run)")
+    print(f"  peak memory: {r['peak_rss_mb']:.0f} MB resident at once (sum of VmRSS), "
+          f"{r['sum_hwm_mb']:.0f} MB sum of per-process peaks (VmHWM)")
+    print(f"  score cyan {r['score']['cyan']} : {r['score']['magenta']} magenta")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
+    parser.add_argument("--duration", type=float, default=20.0, help="sim seconds per match")
+    parser.add_argument("--grouping", nargs="+", default=list(GROUPINGS), choices=GROUPINGS)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--domain-id", type=int, default=96)
+    parser.add_argument("--interval", type=float, default=0.25, help="/proc sampling, s")
+    parser.add_argument("--warmup", type=float, default=2.0,
+                        help="sim seconds left out of the steady figures")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    if not 0 <= args.domain_id <= 101:
+        parser.error("--domain-id must be in 0..101")
+    results = []
+    for grouping in args.grouping:
+        r = bench(grouping, args.duration, args.seed, args.domain_id, args.interval,
+                  args.warmup)
+        results.append(r)
+        if not args.json:
+            _print(r)
+    if args.json:
+        print(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
