@@ -1,9 +1,19 @@
-"""Process entry of the launcher: ``python -m omni_runtime --plan GROUP.yaml --group NAME``."""
+"""Process entry of the launcher: ``python -m omni_runtime --plan GROUP.yaml --group NAME``.
+
+With ``OMNI_PROFILE=DIR`` in the environment the process runs under :mod:`cProfile` and writes
+``DIR/<group>.prof`` (``/`` in the group name as ``.``; times are the main thread's CPU time,
+not wall time, so a loaded machine does not inflate them) when it stops cleanly: how the CPU
+figures of ``bench/bench_match.py`` were taken apart per function
+(``python -m pstats DIR/sim.prof``).
+"""
 
 from __future__ import annotations
 
 import argparse
+import cProfile
+import os
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -22,7 +32,15 @@ def main() -> int:
     except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
         print(f"error: group {args.group}: bad plan {args.plan}: {err}", file=sys.stderr)
         return EXIT_BAD_CONFIG
-    return run_nodes(specs, data.get("ros_args", []), executor=data.get("executor", "lean"))
+    ros_args, executor = data.get("ros_args", []), data.get("executor", "lean")
+    out = os.environ.get("OMNI_PROFILE")
+    if not out:
+        return run_nodes(specs, ros_args, executor=executor)
+    profiler = cProfile.Profile(time.thread_time)  # CPU of the spinning thread, not wall
+    code = profiler.runcall(run_nodes, specs, ros_args, executor=executor)
+    Path(out).mkdir(parents=True, exist_ok=True)
+    profiler.dump_stats(Path(out) / f"{args.group.replace('/', '.')}.prof")
+    return code
 
 
 if __name__ == "__main__":

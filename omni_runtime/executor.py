@@ -70,7 +70,7 @@ class LeanExecutor(Executor):
         self._service_by_ptr: dict[int, Service] = {}
         self._guard_by_ptr: dict[int, GuardCondition] = {}
         self._own_guards: set[int] = set()
-        self._own: list[GuardCondition] = []
+        self._handles: tuple[list[Any], ...] = ([], [], [], [], [])
 
     def add_node(self, node: Any) -> bool:
         self._dirty = True
@@ -109,24 +109,32 @@ class LeanExecutor(Executor):
         self._service_by_ptr = {s.handle.pointer: s for s in self._services}
         self._guard_by_ptr = {g.handle.pointer: g for g in self._guards}
         self._own_guards = {g.handle.pointer for g in own}
-        self._own = own
+        # the C handles, looked up once: a property call per entity and round cost more than
+        # adding it to the wait set
+        self._handles = ([s.handle for s in self._subs], [c.handle for c in self._clients],
+                         [v.handle for v in self._services], [t.handle for t in self._timers],
+                         [g.handle for g in (*self._guards, *own)])
         self._dirty = False
 
     def _fill(self) -> None:
         ws = self._wait_set
         ws.clear_entities()
-        for s in self._subs:
-            ws.add_subscription(s.handle)
-        for c in self._clients:
-            ws.add_client(c.handle)
-        for v in self._services:
-            ws.add_service(v.handle)
-        for t in self._timers:
-            ws.add_timer(t.handle)
-        for g in self._guards:
-            ws.add_guard_condition(g.handle)
-        for g in self._own:
-            ws.add_guard_condition(g.handle)
+        subs, clients, services, timers, guards = self._handles
+        add = ws.add_subscription
+        for h in subs:
+            add(h)
+        add = ws.add_client
+        for h in clients:
+            add(h)
+        add = ws.add_service
+        for h in services:
+            add(h)
+        add = ws.add_timer
+        for h in timers:
+            add(h)
+        add = ws.add_guard_condition
+        for h in guards:
+            add(h)
         waitables = self._waitables
         now = time.monotonic()
         if self._events and now >= self._events_due:

@@ -15,11 +15,14 @@ How (polar rendering; ``python bench/bench_camera.py`` measures it):
    points of all polar samples (base_link) into texture coordinates for the pose, and one
    ``cv2.remap`` looks the carpet up; beyond the texture is the floor outside the boundary.
    Above the horizon is ``background``.
-3. Vertical objects: for every object and bearing row the 2-D ray meets the object at one
-   horizontal distance t (all objects and rows at once, in numpy), and the object covers the
-   samples of the row whose ray height ``focus_height + t tan(elevation)`` lies on it. Each row
-   is painted in painter's order, farthest object first (layer by layer over all rows): exact
-   occlusion, since in one row every object is a single surface at one distance. Goals are boxes:
+3. Vertical objects: for every object, over the bearing rows its angular extent can reach (a
+   window from its silhouette's bearings, so a flag costs a few rows, not 720), the 2-D ray of a
+   row meets the object at one horizontal distance t, and the object covers the samples of the
+   row whose ray height ``focus_height + t tan(elevation)`` lies on it, unless a nearer object
+   has taken the sample (a depth buffer per polar sample): exact occlusion, since in one row
+   every object is a single surface at one distance. (An earlier version painted all objects
+   over all rows in painter's order: the same images, measured pixel for pixel, at a third more
+   CPU.) Goals are boxes:
    a back wall and two side walls (goal colour inside, ``goal_outside`` outside; no roof: it is
    above the viewpoint), two posts (cylinders) and a crossbar, all in the goal colour; corner
    flags are cylinders with three equal bands (``FieldGeometry.flags()``, bottom to top); robots
@@ -44,10 +47,11 @@ smooths edges by one sample).
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Literal
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -197,6 +201,7 @@ class OmniCameraRenderer:
         radii = m.rho_min + (np.arange(self._nr) + 0.5) * self._dr
         self._elev = m.radius_to_elevation_array(radii)
         self._tan = np.tan(self._elev)
+        self._elev_list = self._elev.tolist()  # for bisect: a tenth of searchsorted's cost
         self._nground = int(np.count_nonzero(self._elev < 0.0))
         bearings = -math.pi + np.arange(self._nb) * self._db
         self._cb = np.cos(bearings)
@@ -228,16 +233,21 @@ class OmniCameraRenderer:
         self._build_static(field, pal)
         self._team = {"cyan": _rgb(pal.cyan), "magenta": _rgb(pal.magenta)}
         self._robot_rgb = _rgb(pal.robot)
-        self._ball_tab = np.broadcast_to(_rgb(pal.ball), (1, 4, 3))
+        self._ball_rgb = _rgb(pal.ball)
         self._background = _rgb(pal.background)
         self._wx = np.empty(self._nb)
         self._wy = np.empty(self._nb)
+        self._depth = np.empty((self._nb, self._nr))  # per polar sample, of what covers it
 
         self._npix = m.height * m.width * 3
-        self._noise: np.ndarray | None = None
+        self._noise: tuple[np.ndarray, np.ndarray] | None = None
         if self.noise_std > 0.0:
             pool = self._rng.standard_normal(2 * self._npix, dtype=np.float32)
-            self._noise = np.rint(pool * self.noise_std).astype(np.int16)
+            noise = np.rint(pool * self.noise_std)
+            # as a positive and a negative part: two saturating uint8 operations add it with
+            # the clipping at 0 and 255 (a quarter of the cost of an int16 addition)
+            self._noise = (np.clip(noise, 0, 255).astype(np.uint8),
+                           np.clip(-noise, 0, 255).astype(np.uint8))
 
     # ---- set-up --------------------------------------------------------------------------
     @staticmethod
@@ -269,48 +279,32 @@ class OmniCameraRenderer:
 
     def _build_static(self, f: FieldGeometry, pal: Palette) -> None:
         """Flags and goal posts as cylinders, goal walls and crossbars as vertical rectangles."""
-        inf = math.inf
-        cyl: list[tuple[float, float, float, float]] = []
-        edges: list[tuple[float, float, float]] = []
-        tabs: list[list[RGB]] = []
+        Edges = tuple[float, float, float] | None
+        cyl: list[tuple[float, float, float, float, Edges, np.ndarray]] = []
         for flag in f.flags():
             band = f.flag_height / 3.0
-            cyl.append((flag.x, flag.y, f.flag_radius, f.flag_height))
-            edges.append((band, 2.0 * band, inf))
             bands = [getattr(pal, c) for c in flag.bands]
-            tabs.append([*bands, bands[-1]])
-        walls: list[tuple[float, ...]] = []
-        colour_in: list[RGB] = []
+            cyl.append((flag.x, flag.y, f.flag_radius, f.flag_height,
+                        (band, 2.0 * band, math.inf), np.array([*bands, bands[-1]], np.uint8)))
+        walls: list[tuple[Any, ...]] = []
+        outside = _rgb(pal.goal_outside)
         for goal in ("yellow", "blue"):
-            colour: RGB = getattr(pal, goal)
+            colour = _rgb(getattr(pal, goal))
             gx, _ = f.goal_centre(goal)
             back = gx + math.copysign(f.goal_depth, gx)
             hw, h = f.goal_width / 2.0, f.goal_height
             ix = (gx + back) / 2.0
-            for ax, ay, bx, by, z0 in ((back, -hw, back, hw, 0.0), (gx, hw, back, hw, 0.0),
-                                       (gx, -hw, back, -hw, 0.0)):
-                walls.append((ax, ay, bx, by, z0, h, ix, 0.0))
-                colour_in.append(colour)
+            # start, extent, height range, a point inside the goal, colours inside / outside
+            for ax, ay, bx, by in ((back, -hw, back, hw), (gx, hw, back, hw),
+                                   (gx, -hw, back, -hw)):
+                walls.append((ax, ay, bx - ax, by - ay, 0.0, h, ix, 0.0, colour, outside))
             (p1x, p1y), (p2x, p2y) = f.goal_posts(goal)
-            walls.append((p1x, p1y, p2x, p2y, h - 2.0 * f.post_radius, h, ix, 0.0))  # crossbar
-            colour_in.append(colour)
+            walls.append((p1x, p1y, p2x - p1x, p2y - p1y, h - 2.0 * f.post_radius, h, ix, 0.0,
+                          colour, colour))  # the crossbar: goal colour from both sides
             for x, y in ((p1x, p1y), (p2x, p2y)):
-                cyl.append((x, y, f.post_radius, h))
-                edges.append((inf, inf, inf))
-                tabs.append([colour] * 4)
-        self._cyl = np.array(cyl)
-        self._cyl_edges = np.array(edges)
-        self._cyl_tab = np.array(tabs, np.uint8)
-        wa = np.array(walls)
-        self._wall_a = wa[:, 0:2]
-        self._wall_e = wa[:, 2:4] - wa[:, 0:2]
-        self._wall_z = wa[:, 4:6]
-        self._wall_inner = wa[:, 6:8]
-        self._wall_in = np.array(colour_in, np.uint8)
-        crossbar = wa[:, 4] > 0.0  # painted in the goal colour from both sides
-        self._wall_out = np.where(crossbar[:, None], self._wall_in,
-                                  _rgb(pal.goal_outside)[None, :])
-        self._wall_edges = np.full((len(walls), 3), inf)
+                cyl.append((x, y, f.post_radius, h, None, colour))
+        self._static_cyl = cyl
+        self._walls = walls
 
     # ---- rendering -----------------------------------------------------------------------
     def render(self, pose: Sequence[float], robots: Sequence[RobotDisc] = (),
@@ -336,118 +330,133 @@ class OmniCameraRenderer:
         # world directions of the bearing rows
         np.subtract(c * self._cb, s * self._sb, out=self._wx)
         np.add(s * self._cb, c * self._sb, out=self._wy)
-        self._paint(*self._hits(px, py, robots, bxyz))
+        self._depth.fill(math.inf)
+        self._objects(px, py, th, robots, bxyz)
         self._polar[self._nb] = self._polar[0]
         img = cv2.remap(self._polar, self._map1, self._map2, self._interp)
         if self._noise is not None:
-            off = int(self._rng.integers(0, self._noise.size - self._npix + 1))
-            noise = self._noise[off:off + self._npix].reshape(img.shape)
-            img = cv2.add(img, noise, dtype=cv2.CV_8U)
+            up, down = self._noise
+            off = int(self._rng.integers(0, up.size - self._npix + 1))
+            cv2.add(img, up[off:off + self._npix].reshape(img.shape), dst=img)
+            cv2.subtract(img, down[off:off + self._npix].reshape(img.shape), dst=img)
         return img
 
-    def _hits(self, px: float, py: float, robots: Sequence[RobotDisc],
-              ball: tuple[float, ...] | None) -> tuple[np.ndarray, ...]:
-        """Per object and bearing row: the horizontal distance t at which the row's ray meets the
-        object, the depth for the painter's order (inf: missed), the height range [z0, z1] the
-        object covers at t, its band edges (3, increasing) and band colours (4, bottom to top)."""
-        h_f = self.mirror.focus_height
-        wx, wy = self._wx[None, :], self._wy[None, :]
-        inf = math.inf
-        # cylinders: flags, posts, robots
-        cyl, edges, tabs = self._cyl, self._cyl_edges, self._cyl_tab
-        if robots:
-            cyl = np.vstack([cyl, [(r.x, r.y, r.radius, r.height) for r in robots]])
-            rb_edges = [(r.height - MARKER_GAP - MARKER_HEIGHT, r.height - MARKER_GAP, r.height)
-                        for r in robots]
-            edges = np.vstack([edges, rb_edges])
-            dark = self._robot_rgb
-            tabs = np.concatenate([tabs, np.stack([np.stack([dark, self._team[r.team], dark,
-                                                             dark]) for r in robots])])
-        ox, oy = cyl[:, 0:1] - px, cyl[:, 1:2] - py
-        radius, height = cyl[:, 2:3], cyl[:, 3:4]
-        proj = ox * wx + oy * wy
-        perp = ox * wy - oy * wx
-        disc = radius * radius - perp * perp
-        chord = np.sqrt(np.maximum(disc, 0.0))
-        t_cyl = proj - chord
-        hit = (disc >= 0.0) & (t_cyl > 0.0) & (np.hypot(ox, oy) > radius)
-        with np.errstate(all="ignore"):
-            # a top below the viewpoint is seen as a cap up to where the ray leaves it
-            cap = h_f - t_cyl * (h_f - height) / (proj + chord)
-        z1_cyl = np.where(height < h_f, cap, height)
-        # vertical rectangles: goal walls and crossbars
-        ax, ay = self._wall_a[:, 0:1] - px, self._wall_a[:, 1:2] - py
-        ex, ey = self._wall_e[:, 0:1], self._wall_e[:, 1:2]
-        den = wx * ey - wy * ex
-        cam_side = ax * ey - ay * ex
-        with np.errstate(all="ignore"):
-            t_wall = cam_side / den
-            along = (ax * wy - ay * wx) / den
-        hit_wall = (t_wall > 0.0) & (along >= 0.0) & (along <= 1.0)
-        ix, iy = self._wall_inner[:, 0:1] - px, self._wall_inner[:, 1:2] - py
-        inside = (ex * (iy - ay) - ey * (ix - ax)) * cam_side > 0.0
-        wall_rgb = np.where(inside, self._wall_in, self._wall_out)
-        wall_tab = np.broadcast_to(wall_rgb[:, None, :], (len(wall_rgb), 4, 3))
-        T = [t_cyl, t_wall]
-        D = [np.where(hit, t_cyl, inf), np.where(hit_wall, t_wall, inf)]
-        Z0 = [np.zeros_like(t_cyl), np.broadcast_to(self._wall_z[:, 0:1], t_wall.shape)]
-        Z1 = [z1_cyl, np.broadcast_to(self._wall_z[:, 1:2], t_wall.shape)]
-        E = [edges, self._wall_edges]
-        TAB = [tabs, wall_tab]
-        if ball is not None:
-            R = self.field.ball_radius
-            bx, by, dz = ball[0] - px, ball[1] - py, ball[2] - h_f
-            t0 = bx * self._wx + by * self._wy
-            perp_b = bx * self._wy - by * self._wx
-            rho = np.sqrt(np.maximum(R * R - perp_b * perp_b, 0.0))
-            hit_b = (rho > 0.0) & (t0 > 0.0) & (math.hypot(bx, by) > R)
-            # the section of the sphere in a row's vertical plane is a circle of radius rho
-            # at (t0, dz): the elevations within asin(rho / |centre|) of its centre's
-            centre = np.arctan2(dz, t0)
-            half = np.arcsin(np.minimum(rho / np.hypot(t0, dz), 1.0))
-            lim = math.pi / 2.0 - 1e-6
-            T.append(t0[None, :])
-            D.append(np.where(hit_b, t0 - rho, inf)[None, :])
-            Z0.append((h_f + t0 * np.tan(np.clip(centre - half, -lim, lim)))[None, :])
-            Z1.append((h_f + t0 * np.tan(np.clip(centre + half, -lim, lim)))[None, :])
-            E.append(np.full((1, 3), inf))
-            TAB.append(self._ball_tab)
-        return (np.concatenate(T), np.concatenate(D), np.concatenate(Z0), np.concatenate(Z1),
-                np.concatenate(E), np.concatenate(TAB))
+    def _window(self, lo: float, hi: float) -> slice | np.ndarray:
+        """Bearing rows whose rays lie in ``[lo, hi]`` (robot frame, rad, any turn), with one row
+        of margin each side (the hit tests decide exactly within it): a slice, or the row
+        indices when the window wraps through the bearing -pi = pi."""
+        j0 = math.floor((lo + math.pi) / self._db) - 1
+        n = math.ceil((hi + math.pi) / self._db) + 2 - j0
+        if n >= self._nb:
+            return slice(0, self._nb)
+        j0 %= self._nb
+        if j0 + n <= self._nb:
+            return slice(j0, j0 + n)
+        return np.arange(j0, j0 + n) % self._nb
 
-    def _paint(self, T: np.ndarray, D: np.ndarray, Z0: np.ndarray, Z1: np.ndarray,
-               E: np.ndarray, TAB: np.ndarray) -> None:
-        """Painter's order per bearing row: the farthest object first, the nearest last. Exact,
-        since in one row every object is a single surface at one distance."""
-        count = np.count_nonzero(np.isfinite(D), axis=0)
-        layers = int(count.max()) if count.size else 0
-        if layers == 0:
-            return
-        order = np.argsort(D, axis=0)
+    def _objects(self, px: float, py: float, th: float, robots: Sequence[RobotDisc],
+                 ball: tuple[float, ...] | None) -> None:
+        """Every object into the scene, each only over the bearing rows it can cover: per row
+        the distance t where the ray meets it, its depth (the ray's first contact; inf: the ray
+        misses it) and the height range [z0, z1] it covers at t (see :meth:`_fill`)."""
         h_f = self.mirror.focus_height
-        scene = self._scene
-        for layer in range(layers - 1, -1, -1):
-            cols = np.flatnonzero(count > layer)
-            p = order[layer, cols]
-            t, z0, z1 = T[p, cols], Z0[p, cols], Z1[p, cols]
-            k0, k1 = self._rows(float(np.arctan2(z0 - h_f, t).min()),
-                                float(np.arctan2(z1 - h_f, t).max()))
-            if k1 <= k0:
-                continue
-            z = h_f + t[:, None] * self._tan[None, k0:k1]
-            cover = (z >= z0[:, None]) & (z <= z1[:, None])
-            if not cover.any():
-                continue
-            e = E[p]
-            band = (z > e[:, 0:1]).astype(np.intp)
-            band += z > e[:, 1:2]
-            band += z > e[:, 2:3]
-            colour = TAB[p[:, None], band]
-            block = scene[cols, k0:k1]
-            np.copyto(block, colour, where=cover[..., None])
-            scene[cols, k0:k1] = block
+        dark = self._robot_rgb
+        cylinders = [*self._static_cyl,
+                     *((r.x, r.y, r.radius, r.height,
+                        (r.height - MARKER_GAP - MARKER_HEIGHT, r.height - MARKER_GAP, r.height),
+                        np.stack([dark, self._team[r.team], dark, dark])) for r in robots)]
+        with np.errstate(all="ignore"):  # misses: their depth is inf, the rest is not used
+            for cx, cy, radius, height, edges, tab in cylinders:  # flags, posts, robots
+                ox, oy = cx - px, cy - py
+                dist = math.hypot(ox, oy)
+                if dist <= radius:  # the camera's own robot
+                    continue
+                b, half = math.atan2(oy, ox) - th, math.asin(radius / dist)
+                rows = self._window(b - half, b + half)
+                wx, wy = self._wx[rows], self._wy[rows]
+                proj = ox * wx + oy * wy
+                perp = ox * wy - oy * wx
+                disc = radius * radius - perp * perp
+                chord = np.sqrt(np.maximum(disc, 0.0))
+                t = proj - chord
+                hit = (disc >= 0.0) & (t > 0.0)
+                # a top below the viewpoint is seen as a cap up to where the ray leaves it
+                z1: np.ndarray | float = height if height >= h_f \
+                    else h_f - t * (h_f - height) / (proj + chord)
+                self._fill(rows, hit, t, t, 0.0, z1, edges, tab)
+            for ax, ay, ex, ey, z0, z1, ix, iy, rgb_in, rgb_out in self._walls:  # goals
+                ax, ay, ix, iy = ax - px, ay - py, ix - px, iy - py
+                a = math.atan2(ay, ax) - th
+                turn = math.remainder(math.atan2(ay + ey, ax + ex) - th - a, 2.0 * math.pi)
+                rows = self._window(a + min(0.0, turn), a + max(0.0, turn))
+                wx, wy = self._wx[rows], self._wy[rows]
+                den = wx * ey - wy * ex
+                cam_side = ax * ey - ay * ex
+                t = cam_side / den
+                along = (ax * wy - ay * wx) / den
+                hit = (t > 0.0) & (along >= 0.0) & (along <= 1.0)
+                inside = (ex * (iy - ay) - ey * (ix - ax)) * cam_side > 0.0
+                self._fill(rows, hit, t, t, z0, z1, None, rgb_in if inside else rgb_out)
+            if ball is not None:
+                R = self.field.ball_radius
+                bx, by, dz = ball[0] - px, ball[1] - py, ball[2] - h_f
+                dist = math.hypot(bx, by)
+                if dist <= R:
+                    return
+                b, half = math.atan2(by, bx) - th, math.asin(R / dist)
+                rows = self._window(b - half, b + half)
+                wx, wy = self._wx[rows], self._wy[rows]
+                t0 = bx * wx + by * wy
+                perp = bx * wy - by * wx
+                rho = np.sqrt(np.maximum(R * R - perp * perp, 0.0))
+                hit = (rho > 0.0) & (t0 > 0.0)
+                # the section of the sphere in a row's vertical plane is a circle of radius
+                # rho at (t0, dz): the elevations within asin(rho / |centre|) of its centre's
+                centre = np.arctan2(dz, t0)
+                half_e = np.arcsin(np.minimum(rho / np.hypot(t0, dz), 1.0))
+                lim = math.pi / 2.0 - 1e-6
+                self._fill(rows, hit, t0, t0 - rho,
+                           h_f + t0 * np.tan(np.clip(centre - half_e, -lim, lim)),
+                           h_f + t0 * np.tan(np.clip(centre + half_e, -lim, lim)), None,
+                           self._ball_rgb)
+
+    def _fill(self, rows: slice | np.ndarray, hit: np.ndarray, t: np.ndarray,
+              depth: np.ndarray, z0: np.ndarray | float, z1: np.ndarray | float,
+              edges: tuple[float, float, float] | None, colours: np.ndarray) -> None:
+        """One object over ``rows`` (those where ``hit``): the samples of each row whose ray
+        height ``focus_height + t tan(elevation)`` lies in [z0, z1] and that no nearer object
+        has taken (a depth buffer per polar sample: exact occlusion, since in one row every
+        object is a single surface at one distance). ``colours``: one RGB, or four band colours
+        (bottom to top) split at the heights ``edges``. ``z0``, ``z1``: per row, or one for
+        all."""
+        if not hit.any():
+            return
+        h_f = self.mirror.focus_height
+        th = t[hit]
+        lo = np.arctan2((z0[hit] if isinstance(z0, np.ndarray) else z0) - h_f, th).min()
+        hi = np.arctan2((z1[hit] if isinstance(z1, np.ndarray) else z1) - h_f, th).max()
+        k0, k1 = self._rows(float(lo), float(hi))
+        if k1 <= k0:
+            return
+        depth = np.where(hit, depth, math.inf)
+        z = h_f + t[:, None] * self._tan[None, k0:k1]
+        near = self._depth[rows, k0:k1]  # a view, unless the rows wrap
+        cover = depth[:, None] < near
+        cover &= z >= (z0[:, None] if isinstance(z0, np.ndarray) else z0)
+        cover &= z <= (z1[:, None] if isinstance(z1, np.ndarray) else z1)
+        block = self._scene[rows, k0:k1]
+        if edges is None:
+            block[cover] = colours
+        else:
+            band = (z > edges[0]).astype(np.intp)
+            band += z > edges[1]
+            band += z > edges[2]
+            np.copyto(block, colours[band], where=cover[..., None])
+        np.copyto(near, depth[:, None], where=cover)
+        if not isinstance(rows, slice):
+            self._scene[rows, k0:k1] = block
+            self._depth[rows, k0:k1] = near
 
     def _rows(self, lo: float, hi: float) -> tuple[int, int]:
         """Radius-column range [k0, k1) of the polar samples with elevations in [lo, hi]."""
-        return (int(np.searchsorted(self._elev, lo, "left")),
-                int(np.searchsorted(self._elev, hi, "right")))
+        return bisect.bisect_left(self._elev_list, lo), bisect.bisect_right(self._elev_list, hi)
