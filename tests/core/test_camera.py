@@ -345,6 +345,25 @@ def test_robot_disc_with_its_team_band() -> None:
     assert rb.min() == pytest.approx(-half, abs=DEG) and rb.max() == pytest.approx(half, abs=DEG)
 
 
+@pytest.mark.parametrize("seam", [math.pi, math.pi - 0.05, -math.pi + 0.05])
+def test_objects_across_the_bearing_seam_are_drawn_whole(seam: float) -> None:
+    """Each object is drawn over a window of bearing rows; one behind the robot straddles the
+    row wrap at -pi = pi: it must cover as many pixels as when seen off the seam."""
+    pose = (0.5, -0.5, 0.3)
+    ball = (pose[0] + 1.2 * math.cos(pose[2] + seam), pose[1] + 1.2 * math.sin(pose[2] + seam),
+            0.11)
+    robot = RobotDisc(pose[0] + 1.8 * math.cos(pose[2] + seam + 0.3),
+                      pose[1] + 1.8 * math.sin(pose[2] + seam + 0.3), team="magenta")
+    counts = []
+    for turn in (0.0, 1.0):  # the camera turned by 1 rad: the objects off the seam
+        img = R.render((pose[0], pose[1], pose[2] + turn), [robot], ball)
+        counts.append([int(mask_of(img, colour, tol=5).sum())
+                       for colour in (PAL.ball, PAL.magenta, PAL.robot)])
+    for seen, turned in zip(*counts, strict=True):
+        assert seen > 20
+        assert seen == pytest.approx(turned, rel=0.1)
+
+
 def test_the_rendering_robot_itself_is_skipped_and_its_body_masked() -> None:
     pose = (-2.0, 1.0, 0.4)
     assert np.array_equal(R.render(pose), R.render(pose, [RobotDisc(-2.0, 1.0)]))
