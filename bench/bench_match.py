@@ -223,6 +223,7 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
           warmup: float) -> dict[str, Any]:
     from omni_bringup.match import play
 
+    load_start = os.getloadavg()
     with ProcessSampler(interval=interval) as sampler:
         probe = SimTimeProbe(sampler, domain_id)
         try:
@@ -231,7 +232,7 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
         finally:
             probe.close()
         final = sampler.sample()
-    sim = game["sim_seconds"]
+    sim = max(game["sim_seconds"], 1e-3)
     snaps = [s for s in probe.snapshots if s[0] >= warmup]
     steady: dict[str, float] = {}
     if len(snaps) >= 2:
@@ -248,14 +249,20 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
         "peak_rss_mb": sampler.peak_rss_kb / 1024.0,
         "sum_hwm_mb": sum(p.hwm_kb for p in sampler.procs.values()) / 1024.0,
         "threads_cpu_per_sim_second": sum(p.threads_cpu for p in sampler.procs.values()) / sim,
-        "score": game["score"], "load_average": os.getloadavg(),
+        "score": game["score"], "load_average_start": load_start,
+        "load_average": os.getloadavg(),
     }
 
 
 def _print(r: dict[str, Any]) -> None:
     print(f"\n{r['grouping']}: {r['sim_seconds']:.1f} s of sim in {r['wall_seconds']:.1f} s wall "
-          f"= {r['real_time_factor']:.2f}x real time ({r['processes']} processes; load "
-          f"average {r['load_average'][0]:.1f} at the end)")
+          f"= {r['real_time_factor']:.2f}x real time ({r['processes']} processes; 1-min load "
+          f"average {r['load_average_start'][0]:.1f} at the start, "
+          f"{r['load_average'][0]:.1f} at the end, on {os.cpu_count()} cores)")
+    if r["sim_seconds"] < 1.0:  # per sim second figures of a match that hardly ran mean nothing
+        print(f"  less than one sim second before the timeout: no CPU figures; peak memory "
+              f"{r['peak_rss_mb']:.0f} MB resident at once")
+        return
     steady, whole = r["cpu_per_sim_second_steady"], r["cpu_per_sim_second_all"]
     print(f"  CPU s per sim s     steady ({r['steady_span_s']:.0f} sim s)   whole run")
     for k in whole:
