@@ -9,12 +9,15 @@
 
   <exec_depend>omni_kicker</exec_depend>
   <exec_depend>world_model</exec_depend>
+  <exec_depend>team_link</exec_depend>
   <exec_depend>ai_core</exec_depend>
   <exec_depend>role_engine</exec_depend>
   <exec_depend>omni_localization</exec_depend>
   <exec_depend>omni_vision</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>omni_control</exec_depend>
   <exec_depend>omni_runtime</exec_depend>

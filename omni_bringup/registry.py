@@ -14,6 +14,7 @@ NODES: dict[str, str] = {
     "odometry": "omni_kinematics.node:OdometryNode",
     "role_engine": "role_engine.node:RoleEngineNode",
     "sim": "sim_bridge.node:SimBridgeNode",
+    "team_link": "team_link.node:TeamLinkNode",
     "vision": "omni_vision.node:VisionNode",
     "world_model": "world_model.node:WorldModelNode",
 }

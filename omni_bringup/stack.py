@@ -13,7 +13,7 @@ from typing import Any
 
 from omni_runtime.process import NodeSpec
 
-__all__ = ["CALIBRATED_GAINS", "robot_stack", "sim_spec", "team_stack"]
+__all__ = ["CALIBRATED_GAINS", "robot_stack", "sim_spec", "team_link_spec", "team_stack"]
 
 #: What ``omni-calibrate`` finds for the default robot (README, issue 3's note).
 CALIBRATED_GAINS: dict[str, Any] = {
@@ -64,3 +64,15 @@ def sim_spec(robots: Sequence[str], poses: Sequence[tuple[float, float, float]],
     return NodeSpec("sim_bridge.node:SimBridgeNode", "sim", "", {
         "robots": list(robots), "poses": [float(v) for p in poses for v in p], "seed": seed,
         **params}, group="sim")
+
+
+def team_link_spec(team: str, robot: str | None, key_file: str, radio_domain: int, *,
+                   robots: Sequence[str] = (), **params: Any) -> NodeSpec:
+    """The team link of a robot (``robot``) or of the ground station (``robot`` None, for
+    ``robots``), alone in its process: the only one of its host that joins the radio."""
+    ns = f"/{team}/{robot}" if robot else f"/{team}"
+    parameters: dict[str, Any] = {"key_file": key_file, "radio_domain": radio_domain, **params}
+    if robot is None:
+        parameters["robots"] = list(robots)
+    return NodeSpec("team_link.node:TeamLinkNode", "team_link", ns, parameters,
+                    group=f"{ns}/team_link")

@@ -36,6 +36,7 @@ PYTHON_PACKAGES = (
     "sim_bridge",
     "motor_board",
     "omni_bringup",
+    "team_link",
 )
 #: folder -> ROS package name of the interface packages (ament_cmake)
 INTERFACE_PACKAGES = {"msgs": "omni_msgs", "msgs/tf2_msgs": "tf2_msgs"}

@@ -1,0 +1,1 @@
+"""Signed team links over the radio: envelopes, keys, the team-link node (issue 9)."""

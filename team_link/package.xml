@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>team_link</name>
+  <version>0.1.0</version>
+  <description>Signed team links over the radio: HMAC-SHA256 envelopes, replay window, team keys.</description>
+  <maintainer email="maintainers@omni-soccer.org">omni-soccer maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>omni_runtime</exec_depend>
+  <exec_depend>omni_msgs</exec_depend>
+  <exec_depend>world_model</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
