@@ -16,7 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _cpu_seconds(pid: int) -> float:
+def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
@@ -35,9 +35,9 @@ def measure(seconds: float) -> dict[str, float]:
                              "--namespace", "/cyan/r1"], env=env, cwd=ROOT)
     try:
         time.sleep(3.0)  # start-up and discovery are not idle
-        cpu0, t0 = _cpu_seconds(proc.pid), time.monotonic()
+        cpu0, t0 = cpu_seconds(proc.pid), time.monotonic()
         time.sleep(seconds)
-        cpu1, t1 = _cpu_seconds(proc.pid), time.monotonic()
+        cpu1, t1 = cpu_seconds(proc.pid), time.monotonic()
         return {"rss_mb": _rss_mb(proc.pid), "cpu_percent": 100.0 * (cpu1 - cpu0) / (t1 - t0)}
     finally:
         proc.terminate()

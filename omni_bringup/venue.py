@@ -12,7 +12,9 @@ namespaces share ``/dev/shm``, which separate machines do not.
 
 :class:`VenueProbe` records what a host's localhost carries as JSON lines (on a robot it also
 turns the model bridge's pose into the robot's local world, stamped by the wall clock as on a
-real robot); the test ``tests/system/test_netns.py`` and ``bench/bench_team_link.py`` read them.
+real robot, with a ball circling the centre: the model bridge has none, and a ball to chase
+keeps the robots moving); ``tests/system/test_netns.py`` and ``bench/bench_team_link.py`` read
+them.
 
 Needs root and iproute2 (``ip netns``, veth, bridge). The kernel of these machines has no netem
 qdisc (``tc qdisc ... netem`` fails with "Specified qdisc kind is unknown"), so loss and delay
@@ -22,6 +24,7 @@ are the team links' own ``impair.*`` parameters.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -43,6 +46,7 @@ from omni_msgs.msg import (
     RoleAssignment,
     RoleStatus,
     TeamWorldModel,
+    WorldObject,
 )
 
 from omni_bringup.stack import robot_stack, team_link_spec, team_stack
@@ -60,7 +64,8 @@ RADIO_IP = "10.77.0.{}/24"
 
 class VenueProbe(OmniNode):
     """Records a host's localhost as JSON lines (``out``); on a robot (``robot`` set) it also
-    publishes the robot's local world from the model bridge's pose at 10 Hz."""
+    publishes the robot's local world from the model bridge's pose at 10 Hz, seeing the ball
+    of :func:`scripted_ball`."""
 
     PARAMS = (Param("out", "", "JSON-lines file", read_only=True),
               Param("robot", "", "robot name, or empty on the ground station", read_only=True))
@@ -112,6 +117,13 @@ class VenueProbe(OmniNode):
         out.pose.covariance = [0.01 if i in (0, 7, 35) else 0.0 for i in range(36)]
         out.header.stamp = sec_to_stamp(time.time())
         out.header.frame_id = FIELD_FRAME
+        t = time.time()
+        x, y, vx, vy = scripted_ball(t)
+        out.ball_visible = True
+        out.ball = WorldObject(kind=WorldObject.BALL, covariance=[0.01, 0.0, 0.0, 0.01],
+                               confidence=0.9, last_seen=out.header.stamp)
+        out.ball.position.x, out.ball.position.y = x, y
+        out.ball.velocity.x, out.ball.velocity.y = vx, vy
         self._world.publish(out)
 
     def _on_model(self, msg: TeamWorldModel) -> None:
@@ -130,6 +142,13 @@ class VenueProbe(OmniNode):
     def destroy_node(self) -> None:
         self._out.close()
         super().destroy_node()
+
+
+def scripted_ball(t: float, radius: float = 2.5, omega: float = 0.3) -> tuple[float, ...]:
+    """Where the robots see the ball at wall time ``t``: (x, y, vx, vy) on an ellipse around
+    the centre (``radius`` by 0.6 ``radius``, m; ``omega`` rad/s)."""
+    c, s = math.cos(omega * t), math.sin(omega * t)
+    return (radius * c, 0.6 * radius * s, -radius * omega * s, 0.6 * radius * omega * c)
 
 
 def venue_problem() -> str | None:

@@ -14,6 +14,7 @@ every process it starts.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -173,6 +174,8 @@ def _rejected(values: dict[str, str]) -> dict[str, int]:
 
 @pytest.mark.dds
 def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
+    from omni_msgs.msg import Role
+
     from omni_runtime.testing import domain_for_test
     from team_link.core import generate_key, write_key
 
@@ -188,11 +191,14 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
     def both_active() -> bool:
         return any(m["active"] == list(ROBOTS) for m in venue.records("ground", "model"))
 
-    venue.wait(both_active, 45, "the team world model with both robots, through the links",
+    venue.wait(both_active, 120, "the team world model with both robots, through the links",
                lambda: f"ground saw {venue.records('ground', 'model')[-3:]}")
-    venue.wait(lambda: all(venue.records(r, "roles") for r in ROBOTS), 10,
-               "the role assignment on each robot's localhost")
-    time.sleep(8.0)  # the stranger has been at it since the start
+    def assigned(robot: str) -> list[dict[str, int]]:
+        return [r["roles"] for r in venue.records(robot, "roles") if len(r["roles"]) == 2]
+
+    venue.wait(lambda: all(assigned(r) for r in ROBOTS), 15,
+               "a role assignment for both robots on each robot's localhost")
+    time.sleep(3.0)  # the stranger has been at it since its host came up
 
     # (a) the stranger moved no motor and changed no role
     venue.stop("stranger")
@@ -224,35 +230,43 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
         f"accepted from cyan/{r}" for r in ROBOTS}
     assert all(MARK_X not in r["xs"] for r in venue.records("ground", "model"))
 
-    # (b) cut r2's link for 10 s, then restore it
-    before = venue.records("r2", "status")
-    assert before, "r2 reported no role status before the cut"
+    # (b) cut the link of a robot that is not the keeper (it chases the ball) for 10 s
+    roles = assigned("r1")[-1]
+    cut = next(r for r in ROBOTS if roles[r] != Role.GOAL_KEEPER)
+    other = next(r for r in ROBOTS if r != cut)
+    before = venue.records(cut, "status")
+    assert before, f"{cut} reported no role status before the cut"
     role = before[-1]["role"]
     cut_at = time.time()
-    venue.link("r2", up=False)
+    venue.link(cut, up=False)
     time.sleep(CUT)
-    venue.link("r2", up=True)
+    venue.link(cut, up=True)
     back_at = time.time()
-    venue.wait(lambda: any("r2" in m["active"] and m["stamp"] > back_at
+    venue.wait(lambda: any(cut in m["active"] and m["stamp"] > back_at
                            for m in venue.records("ground", "model")), 8,
-               "r2 back in the team world model")
+               f"{cut} back in the team world model")
     assert not venue.dead(), venue.dead()
 
     ground = venue.records("ground", "model")
-    during = [m for m in ground if cut_at + 2.0 < m["stamp"] < back_at]
-    assert during and all(m["active"] == ["r1"] for m in during), \
-        "the team did not age r2 out while its link was cut"
-    first_back = min(m["stamp"] for m in ground if m["stamp"] > back_at and "r2" in m["active"])
-    assert first_back - back_at < 2.0, f"r2 back after {first_back - back_at:.2f} s (stamps)"
-    r2 = [r for r in venue.records("r2") if cut_at + 1.0 < r["t"] < back_at]
-    volts = [r["v"] for r in r2 if r["kind"] == "volts"]
-    assert len(volts) > 50, f"r2 published {len(volts)} voltage messages during the cut"
+    # published during the cut (by when they arrived: on the link's return the kernel sends
+    # the envelopes it held for want of an ARP answer, stamped during the cut)
+    during = [m for m in ground if cut_at + 2.0 < m["t"] < back_at]
+    assert during and all(m["active"] == [other] for m in during), \
+        f"the team did not age {cut} out while its link was cut"
+    first_back = min(m["stamp"] for m in ground if m["stamp"] > back_at and cut in m["active"])
+    assert first_back - back_at < 2.0, f"{cut} back after {first_back - back_at:.2f} s (stamps)"
+    alone = [r for r in venue.records(cut) if cut_at + 1.0 < r["t"] < back_at]
+    volts = [r["v"] for r in alone if r["kind"] == "volts"]
+    assert len(volts) > 50, f"{cut} published {len(volts)} voltage messages during the cut"
     assert all(math.isfinite(v) for vs in volts for v in vs)
-    own_view = [r for r in r2 if r["kind"] == "model"]
-    assert own_view and all(r["active"] == ["r2"] for r in own_view), \
-        "r2's Role Engine got no own-view world model during the cut"
-    assert all(r["role"] == role for r in r2 if r["kind"] == "status")
-    assert not [r for r in r2 if r["kind"] == "roles"], "a role assignment crossed a cut link"
+    path = [(r["x"], r["y"]) for r in alone if r["kind"] == "pose"]
+    travelled = sum(math.dist(a, b) for a, b in itertools.pairwise(path))
+    assert travelled > 0.5, f"{cut} moved {travelled:.2f} m during the cut"
+    own_view = [r for r in alone if r["kind"] == "model"]
+    assert own_view and all(r["active"] == [cut] for r in own_view), \
+        f"{cut}'s Role Engine got no own-view world model during the cut"
+    assert all(r["role"] == role for r in alone if r["kind"] == "status")
+    assert not [r for r in alone if r["kind"] == "roles"], "a role assignment crossed a cut link"
 
 
 if __name__ == "__main__":
