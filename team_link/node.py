@@ -137,7 +137,6 @@ class TeamLinkNode(OmniNode):
         p = self.params
         self.verifier = Verifier(self._key, p["window"], p["first_contact_max_age"])
         self.signer = Signer(self._key, self.sender)
-        self.impairment = Impairment(p["impair.loss"], p["impair.delay"], p["impair.seed"])
         self.sent = 0
         self.lost = 0
         self.own_views = 0
@@ -157,10 +156,24 @@ class TeamLinkNode(OmniNode):
         for r in outgoing:
             self.create_subscription(self._types[r.type_name], r.topic, self._outgoing(r),
                                      _PRESETS[r.qos], raw=True)
-        self.create_timer(p["repeat_period"], self._repeat, clock=self._steady)
-        if self.impairment.delay > 0:
-            self.create_timer(0.002, self._release, clock=self._steady)
+        self._repeat_timer = self.create_timer(p["repeat_period"], self._repeat,
+                                               clock=self._steady)
+        self._release_timer: Any = None
+        self.on_parameters_changed(["impair.delay"])
         self._start_radio(incoming)
+
+    def on_parameters_changed(self, names: list[str]) -> None:
+        p = self.params
+        if "repeat_period" in names:
+            self.destroy_timer(self._repeat_timer)
+            self._repeat_timer = self.create_timer(p["repeat_period"], self._repeat,
+                                                   clock=self._steady)
+        if any(n.startswith("impair.") for n in names):
+            self.impairment = Impairment(p["impair.loss"], p["impair.delay"],
+                                         p["impair.seed"])
+            if self.impairment.delay > 0 and self._release_timer is None:
+                self._release_timer = self.create_timer(0.002, self._release,
+                                                        clock=self._steady)
 
     # -- configuration ----------------------------------------------------------------------
     def _fail(self, name: str, reason: str) -> ParameterError:

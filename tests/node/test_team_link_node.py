@@ -23,6 +23,7 @@ from omni_msgs.msg import (
     SignedEnvelope,
     TeamWorldModel,
 )
+from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 
 from omni_runtime import qos
@@ -152,6 +153,35 @@ def test_local_topics_go_out_signed(ros: Any, radio: RosHarness, key_file: Path)
     assert verifier.verify(env) is None
     got = deserialize_message(env.payload, LocalWorld)
     assert got.pose.pose.position.x == 1.25 and got.header.stamp.sec == 12
+
+
+def test_impairment_set_at_run_time_loses_and_holds_envelopes(
+        ros: Any, radio: RosHarness, key_file: Path) -> None:
+    node = link(ros, radio, key_file)
+    up = radio.subscribe(SignedEnvelope, UP, RADIO)
+    world = ros.publisher(LocalWorld, "/cyan/r1/local_world", qos.STATE)
+    ros.wait_for_subscribers(world)
+    result = node.set_parameters([Parameter("impair.loss", value=1.0)])
+    assert result[0].successful, result[0].reason
+
+    def lost() -> bool:
+        world.publish(LocalWorld(team="cyan", robot="r1"))
+        radio.spin_once(0.05)
+        return node.lost >= 5
+    ros.spin_until(lost, what="five envelopes lost")
+    radio.spin_for(0.2)
+    assert not up.messages
+    gone = node.lost
+    node.set_parameters([Parameter("impair.loss", value=0.0),
+                         Parameter("impair.delay", value=0.3)])
+    ros.spin_for(0.1)
+
+    def arrived() -> bool:
+        world.publish(LocalWorld(team="cyan", robot="r1"))
+        radio.spin_once(0.05)
+        return bool(up.messages)
+    ros.spin_until(arrived, what="a delayed uplink envelope")
+    assert node.lost == gone and node.sent > gone
 
 
 def test_robot_plays_on_its_own_view_when_the_radio_is_silent(
