@@ -5,10 +5,12 @@ veth pair (``p-<host>`` on the bridge side, ``eth0`` in the host) with an addres
 ``10.77.0.<n>/24``. Cutting a host's radio sets its bridge port down; the host's own localhost
 stays up. Each host runs its nodes as ``python -m omni_runtime --plan`` processes inside its
 namespace: the ground station (world model, AI Core) and each robot (a model bridge standing in
-for the motors, odometry, control, Role Engine) on localhost in the local domain, and beside
-them, alone in its process, the host's team link, the only one that joins the radio domain on
-the venue network. Fast DDS is limited to UDP (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``) because the
-namespaces share ``/dev/shm``, which separate machines do not.
+for the motors, odometry, control, Role Engine) in the local domain, and beside them, alone in
+its process, the host's team link. All of them run with the loopback-only Fast DDS profile
+(:func:`team_link.core.localhost_profile`); only the radio half of each team link, a child of
+its process, joins the radio domain on the venue network. Fast DDS is limited to UDP
+(``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``) because the namespaces share ``/dev/shm``, which separate
+machines do not.
 
 :class:`VenueProbe` records what a host's localhost carries as JSON lines (on a robot it also
 turns the model bridge's pose into the robot's local world, stamped by the wall clock as on a
@@ -55,11 +57,12 @@ from omni_runtime.names import FIELD_FRAME
 from omni_runtime.node import OmniNode, sec_to_stamp, stamp_to_sec
 from omni_runtime.params import Param
 from omni_runtime.process import NodeSpec
+from team_link.core import localhost_profile
 
 __all__ = ["Venue", "VenueProbe", "venue_problem"]
 
 ROOT = Path(__file__).resolve().parents[1]
-RADIO_IP = "10.77.0.{}/24"
+RADIO_IP = "10.77.0.{}"
 
 
 class VenueProbe(OmniNode):
@@ -175,7 +178,8 @@ class Venue:
     def __init__(self, out: Path, tag: str, env: Mapping[str, str]) -> None:
         self.tag = tag
         self.out = out
-        self.env = {**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        self.env = {**env, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SYSTEM_DEFAULT",
+                    "FASTRTPS_DEFAULT_PROFILES_FILE": str(localhost_profile()),
                     "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "PYTHONUNBUFFERED": "1"}
         self.hosts: list[str] = []
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
@@ -212,9 +216,13 @@ class Venue:
             "netns", ns)
         _ip("-n", self._venue, "link", "set", port, "master", "br0", "up")
         _ip("-n", ns, "link", "set", "lo", "up")
-        _ip("-n", ns, "addr", "add", RADIO_IP.format(len(self.hosts)), "dev", "eth0")
+        _ip("-n", ns, "addr", "add", f"{self.address(host)}/24", "dev", "eth0")
         _ip("-n", ns, "link", "set", "eth0", "up")
         _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", "eth0")
+
+    def address(self, host: str) -> str:
+        """The IPv4 address of ``host`` on the venue network."""
+        return RADIO_IP.format(self.hosts.index(host) + 1)
 
     def link(self, host: str, up: bool) -> None:
         """Cut (``up`` False) or restore the radio of ``host``."""

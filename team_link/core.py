@@ -57,6 +57,7 @@ __all__ = [
     "generate_key",
     "key_id",
     "load_key",
+    "localhost_profile",
     "routes",
     "signed_bytes",
     "wall_clock_us",
@@ -267,6 +268,14 @@ def load_key(path: str | Path) -> bytes:
         raise KeyFileError(f"key file {p} holds {len(key)} bytes; a team key has {KEY_BYTES} "
                            f"(64 hex digits); {fix}")
     return key
+
+
+def localhost_profile() -> Path:
+    """The Fast DDS profile (XML) that keeps a process on loopback: UDP bound to 127.0.0.1 only,
+    no shared memory, discovery by unicast to localhost. For every process of a team host
+    except the radio half of its team link, with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT``
+    (any other range makes rmw_fastrtps add transports of its own)."""
+    return Path(__file__).resolve().parent / "config" / "localhost_only.xml"
 
 
 # -- what crosses the radio ------------------------------------------------------------------

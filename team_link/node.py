@@ -8,11 +8,14 @@ assignment, game state, team world model, referee state) go onto the robot's loc
 of the same names. The ground station's link (namespace ``/<team>``) is the mirror image, for
 the robots of ``robots``. Topic list: :func:`team_link.core.routes`.
 
-Two DDS worlds in one process: the node itself lives in the local context (the process's
-``ROS_DOMAIN_ID``, which must discover only localhost); a second rclpy Context on
-``radio_domain`` (which must differ) carries the envelopes, spun by its own executor in a thread.
-So the motor-moving processes of the host, which run only in the local domain on localhost, are
-reachable from the network only through what this node verified.
+Two DDS worlds, two processes: the node itself lives in the local domain (the process's
+``ROS_DOMAIN_ID``), which must reach only localhost: every process of the host, this one included,
+runs with the loopback-only Fast DDS profile (:func:`team_link.core.localhost_profile`,
+``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT``); ``LOCALHOST`` alone is accepted with a warning,
+as Fast DDS then still listens on every interface. The radio half (:mod:`team_link.radio`), a
+child process on ``radio_domain`` (which must differ) without that profile, only relays
+envelopes over a pipe; it holds no key. So the motor-moving processes of the host are reachable
+from the network only through what this node verified.
 
 Dropped and counted on ``/diagnostics`` (``rejected: <reason>``): envelopes that are untagged,
 with a truncated tag, a wrong key, forged, replayed, too old (:mod:`team_link.core`), for a topic
@@ -31,26 +34,22 @@ kernel of the CI machines has no netem).
 
 from __future__ import annotations
 
+import contextlib
 import heapq
-import importlib
 import itertools
 import os
+import subprocess
+import sys
 import threading
 import time
 from array import array
 from typing import Any
 
-import rclpy
 from omni_msgs.msg import LocalWorld, SignedEnvelope
 from rclpy.clock import Clock, ClockType
-from rclpy.context import Context
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
+from rclpy.serialization import deserialize_message, serialize_message
 
 from omni_runtime import qos
-from omni_runtime.executor import LeanExecutor
 from omni_runtime.names import ROBOTS, TEAMS, parse_robot_namespace
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError
@@ -63,32 +62,18 @@ from team_link.core import (
     Verifier,
     default_key_path,
     load_key,
+    localhost_profile,
     routes,
 )
+from team_link.radio import ENVELOPE, PLAIN, message_type, read_frame, write_frame
 from world_model.fusion import ReportError, WorldModelConstructor, WorldModelParams
 from world_model.node import model_to_msg, report_from_msg
 
-__all__ = ["RADIO", "TeamLinkNode", "envelope_from_msg", "envelope_msg", "message_type",
-           "radio_topics"]
+__all__ = ["TeamLinkNode", "envelope_from_msg", "envelope_msg"]
 
-#: QoS of the radio: like a real radio, the newest samples, no retransmission (the link repeats
-#: latched state itself); a reliable writer still matches.
-RADIO = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
-                   reliability=ReliabilityPolicy.BEST_EFFORT,
-                   durability=DurabilityPolicy.VOLATILE)
 _PRESETS = {"STATE": qos.STATE, "LATCHED": qos.LATCHED, "STREAM": qos.STREAM}
-
-
-def message_type(type_name: str) -> type:
-    """``"omni_msgs/msg/LocalWorld"`` -> the message class."""
-    package, _, name = type_name.partition("/msg/")
-    cls: type = getattr(importlib.import_module(f"{package}.msg"), name)
-    return cls
-
-
-def radio_topics(team: str) -> tuple[str, str]:
-    """(downlink, uplink) topic names of ``team`` on the radio domain."""
-    return f"/{team}/team_link/downlink", f"/{team}/team_link/uplink"
+#: Environment variables naming a Fast DDS profile: the radio half must not inherit the host's.
+_PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 def envelope_msg(env: Envelope) -> SignedEnvelope:
@@ -132,7 +117,8 @@ class TeamLinkNode(OmniNode):
 
     def __init__(self, name: str = "team_link", **kw: Any) -> None:
         super().__init__(name, **kw)
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # the counters: both threads count
+        self._pipe_lock = threading.Lock()  # the radio half's stdin, and replacing it
         self._configure()
         p = self.params
         self.verifier = Verifier(self._key, p["window"], p["first_contact_max_age"])
@@ -202,10 +188,20 @@ class TeamLinkNode(OmniNode):
             raise self._fail("radio_domain", f"value {local} is the local domain; allowed: "
                              "another domain id, so local nodes never join the radio")
         discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
-        if discovery != "LOCALHOST":
-            raise ParameterError(f"{self.get_fully_qualified_name()}: the local side must "
-                                 f"discover only localhost: set ROS_AUTOMATIC_DISCOVERY_RANGE="
-                                 f"LOCALHOST (it is {discovery or 'unset'})")
+        profile = next((os.environ[v] for v in _PROFILE_VARS if os.environ.get(v)), "")
+        if discovery == "LOCALHOST":
+            self.get_logger().warning(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: Fast DDS still listens on every "
+                "interface, so a host that names this one as a static peer reaches its nodes; "
+                f"on a robot use FASTRTPS_DEFAULT_PROFILES_FILE={localhost_profile()} with "
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT (README, team links)")
+        elif discovery != "SYSTEM_DEFAULT" or not profile:
+            raise ParameterError(
+                f"{self.get_fully_qualified_name()}: the local side must discover only "
+                f"localhost (ROS_AUTOMATIC_DISCOVERY_RANGE is {discovery or 'unset'}): set "
+                f"FASTRTPS_DEFAULT_PROFILES_FILE={localhost_profile()} and "
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT, or at least "
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST")
         path = p["key_file"] or str(default_key_path(self.team))
         try:
             self._key = load_key(path)
@@ -213,48 +209,79 @@ class TeamLinkNode(OmniNode):
             raise self._fail("key_file", str(err)) from None
 
     def _start_radio(self, incoming: list[Route]) -> None:
-        """The radio side: its own Context on ``radio_domain``, spun in a thread."""
-        self.radio_context = Context()
-        saved = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = self.params["radio_discovery"]
-        try:  # rcl reads the range when the context starts
-            rclpy.init(args=["team_link_radio"], context=self.radio_context,
-                       domain_id=self.params["radio_domain"],
-                       signal_handler_options=SignalHandlerOptions.NO)
-        finally:
-            if saved is None:
-                os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-            else:
-                os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = saved
-        name = self.sender.replace("/", "_") + "_radio"
-        self.radio = Node(name, context=self.radio_context)
-        down, up = radio_topics(self.team)
-        send, hear = (up, down) if self.side == "robot" else (down, up)
-        self._radio_pub = self.radio.create_publisher(SignedEnvelope, send, RADIO)
-        self.radio.create_subscription(SignedEnvelope, hear, self._on_envelope, RADIO)
-        for r in incoming:  # plain messages under our incoming names: counted, never used
-            self.radio.create_subscription(self._types[r.type_name], r.topic,
-                                           self._untagged(r), RADIO, raw=True)
-        self._radio_executor = LeanExecutor(context=self.radio_context)
-        self._radio_executor.add_node(self.radio)
-        self._radio_thread = threading.Thread(target=self._spin_radio, daemon=True,
+        """The radio half (:mod:`team_link.radio`): a child process on ``radio_domain``; a
+        thread reads what it hears."""
+        env = {k: v for k, v in os.environ.items() if k not in _PROFILE_VARS}
+        env.update(ROS_DOMAIN_ID=str(self.params["radio_domain"]),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE=self.params["radio_discovery"])
+        self._radio_cmd = [sys.executable, "-m", "team_link.radio", "--team", self.team,
+                           "--side", self.side, "--name",
+                           self.sender.replace("/", "_") + "_radio",
+                           "--plain", *(f"{r.topic}={r.type_name}" for r in incoming)]
+        self._radio_env = env
+        self._closing = False
+        self._radio_restarts = 0
+        self._spawn_radio()
+        self._radio_thread = threading.Thread(target=self._hear, daemon=True,
                                               name="team_link_radio")
         self._radio_thread.start()
 
-    def _spin_radio(self) -> None:
-        while self.radio_context.ok():
+    def _spawn_radio(self) -> None:
+        self._radio = subprocess.Popen(self._radio_cmd, env=self._radio_env,
+                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+
+    def _hear(self) -> None:
+        """Radio thread: frames from the radio half; restarts it if it dies."""
+        while not self._closing:
+            proc = self._radio
+            assert proc.stdout is not None
             try:
-                self._radio_executor.spin_once(timeout_sec=0.2)
-            except Exception:  # shutdown races: the context went away under the wait
-                if self.radio_context.ok():
-                    raise
-                return
+                frame = read_frame(proc.stdout)
+            except ValueError as err:
+                frame = None
+                self.get_logger().error(f"radio half: {err}")
+            if frame is None:
+                if self._closing:
+                    return
+                code = proc.wait()
+                self._radio_restarts += 1
+                self.get_logger().error(f"radio half exited with code {code}; restarting it")
+                time.sleep(0.5)
+                with self._pipe_lock:
+                    self._spawn_radio()
+                continue
+            kind, data = frame
+            if kind == ENVELOPE:
+                try:
+                    msg = deserialize_message(data, SignedEnvelope)
+                except Exception:
+                    self.reject("not a SignedEnvelope")
+                    continue
+                self._on_envelope(msg)
+            elif kind == PLAIN:
+                route = self._incoming.get(data.decode(errors="replace"))
+                if route is not None:
+                    self.reject(f"untagged: plain {route.type_name} on the radio")
+
+    def _publish_radio(self, msg: SignedEnvelope) -> None:
+        with self._pipe_lock:
+            stdin = self._radio.stdin
+            assert stdin is not None
+            # the radio half died: _hear restarts it; this envelope is lost
+            with contextlib.suppress(BrokenPipeError, ValueError):
+                write_frame(stdin, ENVELOPE, serialize_message(msg))
 
     def destroy_node(self) -> None:
-        self.radio_context.try_shutdown()
+        self._closing = True
+        proc = self._radio
+        if proc.stdin is not None:
+            proc.stdin.close()  # EOF: the radio half shuts down
+        try:
+            proc.wait(timeout=3.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
         self._radio_thread.join(timeout=2.0)
-        self._radio_executor.shutdown(timeout_sec=0.5)
-        self.radio.destroy_node()
         super().destroy_node()
 
     # -- counters (two threads count) -------------------------------------------------------
@@ -296,12 +323,12 @@ class TeamLinkNode(OmniNode):
             due = time.monotonic() + self.impairment.delay
             heapq.heappush(self._held, (due, next(self._order), msg))
         else:
-            self._radio_pub.publish(msg)
+            self._publish_radio(msg)
 
     def _release(self) -> None:
         now = time.monotonic()
         while self._held and self._held[0][0] <= now:
-            self._radio_pub.publish(heapq.heappop(self._held)[2])
+            self._publish_radio(heapq.heappop(self._held)[2])
 
     def _repeat(self) -> None:
         outgoing, _ = routes(self.side, self.team, self.robots)
@@ -311,9 +338,6 @@ class TeamLinkNode(OmniNode):
                 self._send(route, payload)
 
     # -- in: radio -> localhost -------------------------------------------------------------
-    def _untagged(self, route: Route) -> Any:
-        return lambda _raw: self.reject(f"untagged: plain {route.type_name} on the radio")
-
     def _allowed_sender(self, topic: str) -> str:
         if self.side == "robot":
             return f"{self.team}/ground"

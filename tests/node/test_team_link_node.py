@@ -30,7 +30,8 @@ from omni_runtime import qos
 from omni_runtime.params import ParameterError
 from omni_runtime.testing import RosHarness
 from team_link.core import Signer, Verifier, generate_key, load_key, write_key
-from team_link.node import RADIO, TeamLinkNode, envelope_from_msg, envelope_msg, radio_topics
+from team_link.node import TeamLinkNode, envelope_from_msg, envelope_msg
+from team_link.radio import RADIO, radio_topics
 
 pytestmark = pytest.mark.dds
 

@@ -36,9 +36,14 @@ CUT = 10.0  # s
 
 
 # -- the stranger's process body ----------------------------------------
-def _stranger(radio_domain: int, local_domain: int, key_out: str, seconds: float) -> None:
-    """A laptop on the venue network: it hears everything and tries everything."""
+def _stranger(radio_domain: int, local_domain: int, key_out: str, seconds: float,
+              peers: str) -> None:
+    """A laptop on the venue network: it hears everything and tries everything; on the local
+    domain it also names the robots' addresses as static peers (``peers``), in case their
+    local processes listened beyond localhost."""
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"  # it reaches out, not just home
+    for var in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        os.environ.pop(var, None)  # nor is it held to loopback as the team's hosts are
     import rclpy
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from omni_msgs.msg import (
@@ -61,7 +66,8 @@ def _stranger(radio_domain: int, local_domain: int, key_out: str, seconds: float
     from omni_runtime import qos
     from omni_runtime.executor import LeanExecutor
     from team_link.core import Signer, generate_key
-    from team_link.node import RADIO, envelope_from_msg, envelope_msg, radio_topics
+    from team_link.node import envelope_from_msg, envelope_msg
+    from team_link.radio import RADIO, radio_topics
 
     park = RoleAssignment(team="cyan", sequence=MARK_SEQ, assignments=[
         RoleAssignmentEntry(robot=r, role=Role(id=Role.PARK)) for r in ROBOTS])
@@ -88,6 +94,8 @@ def _stranger(radio_domain: int, local_domain: int, key_out: str, seconds: float
                                                          pose_confidence=1.0), qos.STATE)]
     contexts, nodes, executors, pubs = [], [], [], []
     for domain in (radio_domain, local_domain):
+        if domain == local_domain:
+            os.environ["ROS_STATIC_PEERS"] = peers  # rcl reads it when the context starts
         ctx = Context()
         rclpy.init(args=["stranger"], context=ctx, domain_id=domain)
         node = Node(f"stranger_{domain}", context=ctx)
@@ -186,7 +194,8 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
     venue.add_host("stranger")
     local = venue.env["ROS_DOMAIN_ID"]
     venue.start("stranger", "stranger", [__file__, "stranger", str(radio), local,
-                                         str(tmp_path / "stranger.json"), "60"])
+                                         str(tmp_path / "stranger.json"), "60",
+                                         ";".join(venue.address(r) for r in ROBOTS)])
 
     def both_active() -> bool:
         return any(m["active"] == list(ROBOTS) for m in venue.records("ground", "model"))
@@ -240,8 +249,8 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
     cut_at = time.time()
     venue.link(cut, up=False)
     time.sleep(CUT)
+    back_at = time.time()  # before the link is up: what came earlier came through none
     venue.link(cut, up=True)
-    back_at = time.time()
     venue.wait(lambda: any(cut in m["active"] and m["stamp"] > back_at
                            for m in venue.records("ground", "model")), 8,
                f"{cut} back in the team world model")
@@ -271,5 +280,5 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
 
 if __name__ == "__main__":
     if sys.argv[1:2] != ["stranger"]:
-        raise SystemExit(f"usage: {sys.argv[0]} stranger RADIO LOCAL OUT SECONDS")
-    _stranger(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], float(sys.argv[5]))
+        raise SystemExit(f"usage: {sys.argv[0]} stranger RADIO LOCAL OUT SECONDS PEERS")
+    _stranger(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], float(sys.argv[5]), sys.argv[6])
