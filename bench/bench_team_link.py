@@ -17,8 +17,9 @@
    ``--seconds`` per setting of the links' ``impair.loss`` and ``impair.delay`` (no netem
    here). Per setting: the share of the ground's team world models with both robots active,
    the age of the team world model as the robots receive it (median and 95th percentile, by
-   its stamp), the robots' own-view models, the chaser's mean distance to the ball; for the
-   unimpaired run also the link processes' CPU per envelope handled.
+   its stamp), the robots' own-view models, the chaser's mean distance to the ball, and the
+   CPU of the link processes with their radio halves (share of a core per host, and per
+   envelope sent or accepted).
 
 Prints figures; asserts nothing about them.
 """
@@ -126,6 +127,11 @@ def _percentile(values: list[float], q: float) -> float:
     return s[min(len(s) - 1, round(q * (len(s) - 1)))]
 
 
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(c) for c in path.read_text().split()] if path.exists() else []
+
+
 def venue_run(loss: float, delay: float, seconds: float, local: int, radio: int,
               out: Path) -> dict[str, Any]:
     from omni_bringup.venue import Venue, scripted_ball
@@ -140,11 +146,13 @@ def venue_run(loss: float, delay: float, seconds: float, local: int, radio: int,
                                for m in venue.records("ground", "model")), 180,
                    "both robots in the team world model")
         t0 = time.time()
-        links = {n: p.pid for n, p in venue.procs.items() if n.startswith("link-")}
-        cpu0 = {n: cpu_seconds(pid) for n, pid in links.items()}
+        # each link process and its radio half (its child)
+        links = [pid for n, p in venue.procs.items() if n.startswith("link-")
+                 for pid in (p.pid, *_children(p.pid))]
+        cpu0 = {pid: cpu_seconds(pid) for pid in links}
         time.sleep(seconds)
         t1 = time.time()
-        cpu = sum(cpu_seconds(pid) - cpu0[n] for n, pid in links.items())
+        cpu = sum(cpu_seconds(pid) - cpu0[pid] for pid in links)
         ground = [m for m in venue.records("ground", "model") if t0 <= m["t"] <= t1]
         ages, own, dist = [], 0, []
         for robot in ROBOTS:
@@ -170,7 +178,7 @@ def venue_run(loss: float, delay: float, seconds: float, local: int, radio: int,
             "model_age_p95_s": _percentile(ages, 0.95),
             "own_view_models": own,
             "chaser_mean_ball_distance_m": min(dist) if dist else math.nan,
-            "link_cpu_share_of_core": cpu / (t1 - t0) / len(links),
+            "link_cpu_share_of_core": cpu / (t1 - t0) / (1 + len(ROBOTS)),
             "link_cpu_us_per_envelope_handled": cpu / max(1, handled) * 1e6}
 
 

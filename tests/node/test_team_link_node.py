@@ -254,3 +254,15 @@ def test_bad_key_file_stops_the_process_with_exit_code_2(
     assert proc.returncode == 2, proc.stderr
     assert "parameter 'key_file'" in proc.stderr and match in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_a_local_side_that_discovers_the_network_is_refused(ros: Any, key_file: Path) -> None:
+    env = {**ros.env(), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    for var in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        env.pop(var, None)
+    proc = subprocess.run(
+        [sys.executable, "-m", "omni_bringup.node_main", "team_link", "--namespace", "/cyan/r1",
+         "--ros-args", "-p", f"key_file:={key_file}", "-p", f"radio_domain:={ros.domain_id + 1}"],
+        env=env, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert "must discover only localhost" in proc.stderr and "localhost_only.xml" in proc.stderr
