@@ -37,6 +37,9 @@ pytestmark = pytest.mark.dds
 
 ROOT = Path(__file__).resolve().parents[2]
 DOWN, UP = radio_topics("cyan")
+#: s: what waits on the radio waits for the link's radio half, a process of its own, to start
+#: and be discovered (slow on a loaded 2-core machine); a guard, not a measure
+RADIO_START = 40.0
 
 
 @pytest.fixture
@@ -66,7 +69,7 @@ def link(ros: Any, radio: RosHarness, key_file: Path, ns: str = "/cyan/r1",
 
 
 def spin_both(ros: Any, radio: RosHarness, cond: Callable[[], bool], what: str,
-              timeout: float = 10.0, status: Callable[[], str] | None = None) -> None:
+              timeout: float = RADIO_START, status: Callable[[], str] | None = None) -> None:
     def check() -> bool:
         radio.spin_once(0.005)
         return cond()
@@ -100,7 +103,8 @@ def test_verified_envelopes_reach_localhost_and_the_rest_is_counted(
         down.publish(envelope_msg(seal(assignment(Role.ATTACKER))))
         radio.spin_once(0.05)
         return bool(roles.messages)
-    ros.spin_until(through, what="a signed role assignment on the robot's localhost")
+    ros.spin_until(through, what="a signed role assignment on the robot's localhost",
+                   timeout=RADIO_START)
     forged = envelope_msg(seal(assignment(Role.GOAL_KEEPER)))
     forged.payload[-1] ^= 1
     untagged = envelope_msg(seal(assignment(Role.DEFENDER)))
@@ -148,7 +152,8 @@ def test_local_topics_go_out_signed(ros: Any, radio: RosHarness, key_file: Path)
         world.publish(sent)
         radio.spin_once(0.05)
         return bool(up.messages)
-    ros.spin_until(arrived, what="an uplink envelope")
+    ros.spin_until(arrived, what="an uplink envelope",
+                   timeout=RADIO_START)
     env = envelope_from_msg(up.messages[0])
     assert (env.topic, env.sender) == ("/cyan/r1/local_world", "cyan/r1")
     assert verifier.verify(env) is None
@@ -169,7 +174,8 @@ def test_impairment_set_at_run_time_loses_and_holds_envelopes(
         world.publish(LocalWorld(team="cyan", robot="r1"))
         radio.spin_once(0.05)
         return node.lost >= 5
-    ros.spin_until(lost, what="five envelopes lost")
+    ros.spin_until(lost, what="five envelopes lost",
+                   timeout=RADIO_START)
     radio.spin_for(0.2)
     assert not up.messages
     gone = node.lost
@@ -181,7 +187,8 @@ def test_impairment_set_at_run_time_loses_and_holds_envelopes(
         world.publish(LocalWorld(team="cyan", robot="r1"))
         radio.spin_once(0.05)
         return bool(up.messages)
-    ros.spin_until(arrived, what="a delayed uplink envelope")
+    ros.spin_until(arrived, what="a delayed uplink envelope",
+                   timeout=RADIO_START)
     assert node.lost == gone and node.sent > gone
 
 
@@ -225,7 +232,8 @@ def test_ground_side_takes_each_robots_uplink(ros: Any, radio: RosHarness,
         radio.spin_once(0.05)
         return bool(worlds.messages) and node.rejections[
             "unexpected sender 'cyan/r1' for /cyan/r2/local_world"] >= 1
-    ros.spin_until(through, what="r2's local world on the ground and the spoof counted")
+    ros.spin_until(through, what="r2's local world on the ground and the spoof counted",
+                   timeout=RADIO_START)
     assert worlds.messages[0].robot == "r2"
     assert node.verifier.accepted.keys() == {"cyan/r2"}
 
