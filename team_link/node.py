@@ -244,11 +244,11 @@ class TeamLinkNode(OmniNode):
                 if self._closing:
                     return
                 code = proc.wait()
-                self._radio_restarts += 1
                 self.get_logger().error(f"radio half exited with code {code}; restarting it")
                 time.sleep(0.5)
                 with self._pipe_lock:
                     self._spawn_radio()
+                self._radio_restarts += 1
                 continue
             kind, data = frame
             if kind == ENVELOPE:
@@ -295,6 +295,7 @@ class TeamLinkNode(OmniNode):
 
     def diagnostic_values(self) -> dict[str, str]:
         values = {"side": self.side, "key id": f"{self.verifier.key_id:016x}",
+                  "radio half restarts": str(self._radio_restarts),
                   "radio domain": str(self.params["radio_domain"]),
                   "sent": str(self.sent), "accepted": str(self.verifier.counts["accepted"]),
                   "own view models": str(self.own_views)}

@@ -6,6 +6,7 @@ its own Signer and Verifier under the same key file).
 
 from __future__ import annotations
 
+import io
 import os
 import subprocess
 import sys
@@ -31,7 +32,7 @@ from omni_runtime.params import ParameterError
 from omni_runtime.testing import RosHarness
 from team_link.core import Signer, Verifier, generate_key, load_key, write_key
 from team_link.node import TeamLinkNode, envelope_from_msg, envelope_msg
-from team_link.radio import RADIO, radio_topics
+from team_link.radio import ENVELOPE, PLAIN, RADIO, radio_topics, read_frame, write_frame
 
 pytestmark = pytest.mark.dds
 
@@ -274,3 +275,37 @@ def test_a_local_side_that_discovers_the_network_is_refused(ros: Any, key_file: 
         env=env, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2, proc.stderr
     assert "must discover only localhost" in proc.stderr and "localhost_only.xml" in proc.stderr
+
+
+def test_frames_round_trip_and_a_broken_stream_is_refused() -> None:
+    buf = io.BytesIO()
+    write_frame(buf, ENVELOPE, b"abc")
+    write_frame(buf, PLAIN, b"/cyan/game_state")
+    buf.seek(0)
+    assert read_frame(buf) == (ENVELOPE, b"abc")
+    assert read_frame(buf) == (PLAIN, b"/cyan/game_state")
+    assert read_frame(buf) is None  # the end of the stream
+    assert read_frame(io.BytesIO(b"E\x00\x00\x00\x05ab")) is None  # cut short
+    with pytest.raises(ValueError, match="frame of"):
+        read_frame(io.BytesIO(b"E\xff\xff\xff\xff"))
+
+
+def test_a_killed_radio_half_is_restarted(ros: Any, radio: RosHarness, key_file: Path) -> None:
+    node = link(ros, radio, key_file)
+    up = radio.subscribe(SignedEnvelope, UP, RADIO)
+    world = ros.publisher(LocalWorld, "/cyan/r1/local_world", qos.STATE)
+    ros.wait_for_subscribers(world)
+
+    def arrived() -> bool:
+        world.publish(LocalWorld(team="cyan", robot="r1"))
+        radio.spin_once(0.05)
+        return bool(up.messages)
+    ros.spin_until(arrived, what="an uplink envelope", timeout=RADIO_START)
+    first = node._radio.pid
+    node._radio.kill()
+    ros.spin_until(lambda: node._radio_restarts >= 1, what="the radio half restarted",
+                   timeout=RADIO_START)
+    assert node._radio.pid != first
+    up.messages.clear()
+    ros.spin_until(arrived, what="an uplink envelope through the new radio half",
+                   timeout=RADIO_START)
