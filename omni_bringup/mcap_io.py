@@ -170,7 +170,12 @@ def header_stamp_ns(data: bytes) -> int | None:
 
 
 # -- QoS --------------------------------------------------------------------------------------
-def _duration(ns: int | None) -> dict[str, int]:
+def _duration(ns: int | Mapping[str, Any] | None) -> dict[str, int]:
+    if isinstance(ns, Mapping):  # as parse_qos_yaml read it back
+        try:
+            ns = int(ns.get("sec", 0)) * 1_000_000_000 + int(ns.get("nsec", 0))
+        except (TypeError, ValueError):
+            ns = None
     if ns is None or ns <= 0 or ns >= 9223372036854775807:
         return dict(_INFINITE)
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
@@ -181,7 +186,8 @@ def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
     profiles given as mappings with ``history``, ``depth``, ``reliability``, ``durability``
     (words as rmw names them: keep_last, reliable, transient_local ...) and optionally
     ``deadline``, ``lifespan``, ``liveliness_lease_duration`` in nanoseconds (0 or None:
-    infinite), ``liveliness``, ``avoid_ros_namespace_conventions``."""
+    infinite) or as ``{sec, nsec}`` (what :func:`parse_qos_yaml` returns), ``liveliness``,
+    ``avoid_ros_namespace_conventions``."""
     out = []
     for p in profiles:
         out.append({

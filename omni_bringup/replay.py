@@ -2,7 +2,8 @@
 
     omni-replay info FILE
     omni-replay play FILE [--rate 2] [--start 10] [--stop 20] [--topics /a /b] [--loop]
-    omni-replay rerun FILE --nodes localization,world_model [--out FILE.rerun.mcap] [--json]
+    omni-replay rerun FILE --nodes localization,world_model [--set localization.fusion=eq41]
+                           [--out FILE.rerun.mcap] [--tolerance 1e-9] [--json]
 
 ``info`` prints topics, types, counts, duration, start and end, compression and size, like
 ``ros2 bag info``, from the summary section (fast on any size); a file without one (a killed
@@ -23,12 +24,13 @@ recorded inputs, in lockstep: the recorded messages of every topic a chosen node
 out only once every chosen node's subscription on that topic has processed it and everything it
 caused (messages between chosen nodes, timers the clock woke) has run. The nodes run with the
 namespaces and parameters of the recording's ``omni_soccer`` metadata (``nodes``, see
-:func:`omni_bringup.recorder.provenance`), or ``--namespace`` with defaults. What they publish
-is written, with every recorded message, into a new MCAP file under ``/rerun/<topic>``, and
-compared with what was recorded on the same topic: counts, max and mean absolute difference of
-the numeric fields, first divergence. Exit code 0 when every compared topic has the same count
-and no field differs by more than ``--tolerance``, 1 otherwise: a recorded game as a regression
-test.
+:func:`omni_bringup.recorder.provenance`), or ``--namespace`` with defaults;
+``--set NODE.PARAM=VALUE`` changes a parameter (what would this game have looked like with
+another filter?). What they publish is written, with every recorded message, into a new MCAP
+file under ``/rerun/<topic>``, and compared with what was recorded on the same topic: counts,
+max and mean absolute difference of the numeric fields, first divergence. Exit code 0 when every
+compared topic has the same count and no field differs by more than ``--tolerance``, 1
+otherwise: a recorded game as a regression test.
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from omni_bringup import mcap_io
 
@@ -189,7 +193,12 @@ def _play(args: argparse.Namespace) -> int:
         clock_pub = node.create_publisher(Clock, "/clock", 10)
     played = 0
     try:
-        time.sleep(args.delay)  # let discovery match the subscribers first
+        # let discovery match the subscribers first: until each topic has one, or --delay
+        end = time.monotonic() + args.delay
+        while time.monotonic() < end and not stop.requested and not all(
+                p.get_subscription_count() > 0 for p in pubs.values()):
+            time.sleep(0.02)
+        time.sleep(min(0.2, args.delay))
         while True:
             if args.start > 0 and latched:  # the state a late start would have missed
                 last: dict[str, bytes] = {}
@@ -236,6 +245,7 @@ class TopicDiff:
     rerun: int
     compared: int = 0
     max_diff: float = 0.0
+    max_field: str = ""  # the field path where max_diff is
     mean_diff: float = 0.0
     first_divergence: str = ""
 
@@ -292,7 +302,8 @@ def compare(topic: str, recorded: Sequence[tuple[int, Any]], rerun: Sequence[tup
             if math.isfinite(d):
                 total += d
                 n += 1
-            diff.max_diff = max(diff.max_diff, d)
+            if d > diff.max_diff:
+                diff.max_diff, diff.max_field = d, path
             if d > tolerance and not diff.first_divergence:
                 diff.first_divergence = (f"message {i}: {path} recorded {x!r}, rerun {y!r}")
     diff.compared = paired
@@ -308,8 +319,25 @@ def _type_name(cls: type) -> str:
     return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
 
 
-def _node_specs(info: mcap_io.Info, names: Sequence[str], namespaces: Sequence[str]
-                ) -> list[Any]:
+def _overrides(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``--set NODE.PARAM=VALUE`` (VALUE in YAML) as node name -> {param: value}."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        node, dot, param = key.strip().partition(".")
+        if not (eq and dot and node and param):
+            raise ValueError(f"--set takes NODE.PARAM=VALUE (e.g. localization.fusion=eq41), "
+                             f"not {item!r}")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ValueError(f"--set {item!r}: the value is not YAML ({err})") from None
+        out.setdefault(node, {})[param] = value
+    return out
+
+
+def _node_specs(info: mcap_io.Info, names: Sequence[str], namespaces: Sequence[str],
+                overrides: Mapping[str, Mapping[str, Any]] | None = None) -> list[Any]:
     from omni_bringup.registry import resolve
     from omni_runtime.process import NodeSpec
 
@@ -330,7 +358,13 @@ def _node_specs(info: mcap_io.Info, names: Sequence[str], namespaces: Sequence[s
                                  "has no 'nodes' entry for it); give --namespace")
             found = [NodeSpec(cls, name, ns) for ns in namespaces]
         specs.extend(found)
-    return specs
+    overrides = overrides or {}
+    unknown = sorted(set(overrides) - {s.name for s in specs})
+    if unknown:
+        raise ValueError(f"--set names {', '.join(unknown)}, not a re-run node "
+                         f"({', '.join(sorted({s.name for s in specs}))})")
+    return [NodeSpec(s.cls, s.name, s.namespace, {**s.parameters, **overrides.get(s.name, {})},
+                     group=s.group) for s in specs]
 
 
 class _Rerun:
@@ -344,6 +378,7 @@ class _Rerun:
         from omni_runtime.process import load_class
 
         self.executor = LeanExecutor(context=context)
+        self.names = [f"{s.namespace.rstrip('/')}/{s.name}" for s in specs]
         self.nodes = []
         for spec in specs:
             cls = load_class(spec.cls)
@@ -463,7 +498,7 @@ def _rerun(args: argparse.Namespace) -> int:
     for w in info.warnings:
         print(f"warning: {w}", file=sys.stderr)
     names = [n.strip() for n in args.nodes.split(",") if n.strip()]
-    specs = _node_specs(info, names, args.namespace or [])
+    specs = _node_specs(info, names, args.namespace or [], _overrides(args.set or []))
     out = Path(args.out) if args.out else Path(args.file).with_suffix(".rerun.mcap")
     context = _context(args.domain_id)
     stop = _Stop()
@@ -501,7 +536,7 @@ def _rerun(args: argparse.Namespace) -> int:
                              [(_stamp_key(cls, m, i), m) for i, m in enumerate(new)],
                              args.tolerance))
     ok = all(d.same(args.tolerance) for d in diffs) and bool(diffs)
-    node_names = [f"{s.namespace}/{s.name}" for s in specs]
+    node_names = rerun.names
     report = {"file": str(out), "nodes": node_names,
               "inputs_fed": fed, "step_timeouts": rerun.timeouts, "cpu_wall_s": round(wall, 3),
               "same": ok, "topics": [d.__dict__ for d in diffs]}
@@ -512,8 +547,9 @@ def _rerun(args: argparse.Namespace) -> int:
               f"({rerun.timeouts} steps timed out); outputs in {out}")
         for d in diffs:
             verdict = "same" if d.same(args.tolerance) else "DIFFERS"
+            where = f" ({d.max_field})" if d.max_field else ""
             print(f"  {d.topic}: recorded {d.recorded}, rerun {d.rerun}, compared {d.compared}, "
-                  f"max diff {d.max_diff:.3g}, mean diff {d.mean_diff:.3g}: {verdict}"
+                  f"max diff {d.max_diff:.3g}{where}, mean diff {d.mean_diff:.3g}: {verdict}"
                   + (f"; first divergence: {d.first_divergence}" if d.first_divergence else ""))
         if not diffs:
             print("  no output of the re-run nodes was recorded: nothing to compare")
@@ -527,8 +563,7 @@ def _write_rerun(src: str, out: Path, rerun: _Rerun, qos_to_dict: Any) -> None:
                                 library="omni-replay rerun")
     prov = dict(info.metadata.get(mcap_io.METADATA_NAME, {}))
     prov["rerun_of"] = str(src)
-    prov["rerun_nodes"] = json.dumps([f"{n.get_namespace().rstrip('/')}/{n.get_name()}"
-                                      for n in rerun.nodes])
+    prov["rerun_nodes"] = json.dumps(rerun.names)
     writer.add_metadata(mcap_io.METADATA_NAME, prov)
     channels: dict[str, int] = {}
     for t in info.topics:
@@ -556,8 +591,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--stop", type=float, default=None, help="seconds after the first message")
     p.add_argument("--topics", nargs="+", help="topics to play (default all)")
     p.add_argument("--loop", action="store_true", help="play again from --start at the end")
-    p.add_argument("--delay", type=float, default=1.0,
-                   help="wall seconds between creating the publishers and the first message")
+    p.add_argument("--delay", type=float, default=2.0,
+                   help="wall seconds to wait at most for every topic to have a subscriber "
+                        "before the first message")
     p.add_argument("--clock-rate", type=float, default=100.0,
                    help="Hz of the /clock made from the log time when none was recorded "
                         "(0: none)")
@@ -568,6 +604,8 @@ def _parser() -> argparse.ArgumentParser:
                    "localization,world_model")
     p.add_argument("--namespace", action="append", help="namespace of the nodes when the "
                    "recording's metadata does not name them (repeatable)")
+    p.add_argument("--set", action="append", metavar="NODE.PARAM=VALUE",
+                   help="run a node with a changed parameter (repeatable; VALUE in YAML)")
     p.add_argument("--out", help="output MCAP (default FILE.rerun.mcap)")
     p.add_argument("--tolerance", type=float, default=1e-9,
                    help="largest accepted difference of a numeric field")
