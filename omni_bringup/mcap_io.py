@@ -27,6 +27,7 @@ read at all raises :class:`RecordingError` with what is wrong, never a bare libr
 
 from __future__ import annotations
 
+import functools
 import heapq
 import os
 import re
@@ -205,15 +206,25 @@ def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
     return yaml.safe_dump(out, sort_keys=False)
 
 
-def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
-    """``offered_qos_profiles`` back into mappings (empty or unreadable: no profiles)."""
+#: libyaml's loader where PyYAML has it: 134 channels of a match parse in ms, not seconds
+_YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+@functools.lru_cache(maxsize=256)
+def _qos_items(text: str) -> tuple[dict[str, Any], ...]:
     try:
-        items = yaml.safe_load(text) if text else []
+        items = yaml.load(text, Loader=_YAML_LOADER) if text else []  # a safe loader
     except yaml.YAMLError:
-        return []
+        return ()
     if not isinstance(items, list):
-        return []
-    return [dict(i) for i in items if isinstance(i, dict)]
+        return ()
+    return tuple(dict(i) for i in items if isinstance(i, dict))
+
+
+def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
+    """``offered_qos_profiles`` back into mappings (empty or unreadable: no profiles). The
+    channels of a recording mostly share a few texts: each is parsed once."""
+    return [dict(i) for i in _qos_items(text)]
 
 
 def latched(profiles: Sequence[Mapping[str, Any]]) -> bool:

@@ -11,7 +11,12 @@ system clock, taken when the sample reached the recorder's reader, not when the 
 it, so the order of topics in a lockstep run is kept); ``publish_time`` is the message's
 ``header.stamp`` when its type starts with a Header (a Clock: its time), else the log time.
 
-SIGINT/SIGTERM (the process runner destroys the node) write the summary and the footer. A chunk
+Messages are taken in rounds every ``batch_period`` (20 ms): a wake-up per message would cost a
+wait set of every recorded topic per message (a 4v4 game: 134 topics, about 6700 messages per sim
+second); the log times are the DDS reception times, so they do not change.
+
+SIGINT/SIGTERM (the process runner takes what arrived, then destroys the node) write the
+summary and the footer. A chunk
 is closed and pushed to the operating system when it holds ``chunk_size`` bytes or is
 ``flush_period`` seconds old, so after a SIGKILL every chunk but the open one reads back: with
 the defaults a killed recording loses at most its last second.
@@ -150,6 +155,10 @@ class RecorderNode(OmniNode):
               min=0.05, max=60.0),
         Param("queue_depth", 1000, "subscription queue per topic (keep last)", min=1,
               max=100000, read_only=True),
+        Param("batch_period", 0.02, "wall seconds between two rounds that take what arrived "
+              "(0: a round per wake-up, which costs a wait set per message); log times are "
+              "DDS reception times, so a later take changes none", min=0.0, max=1.0,
+              read_only=True),
     )
 
     def __init__(self, name: str = "recorder", **kw: Any) -> None:
@@ -173,6 +182,7 @@ class RecorderNode(OmniNode):
             raise ParameterError(f"{fqn}: parameter 'metadata_json': {err}; allowed: a JSON "
                                  "object") from None
         self._wanted = set(p["topics"])
+        self.spin_period = p["batch_period"]  # read by omni_runtime.process.run_nodes
         try:
             self.writer = mcap_io.McapWriter(
                 p["path"], compression=p["compression"], chunk_size=p["chunk_size"],

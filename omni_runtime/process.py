@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -63,7 +64,10 @@ def run_nodes(
     """Create ``specs`` in a fresh context and spin until SIGINT/SIGTERM; return an exit code.
 
     ``executor`` is ``lean`` (:class:`LeanExecutor`) or ``stock`` (rclpy's
-    ``SingleThreadedExecutor``, kept for benchmarks that compare the two).
+    ``SingleThreadedExecutor``, kept for benchmarks that compare the two). A node with a
+    ``spin_period`` attribute (seconds; the recorder's ``batch_period``) gets rounds at most
+    that often, each taking everything that arrived since: fewer wake-ups where latency costs
+    nothing; and a last round after SIGINT, so nothing that arrived before it is left.
     """
     context = Context()
     rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
@@ -87,8 +91,15 @@ def run_nodes(
                        parameter_overrides=spec.parameters)
             nodes.append(node)
             spinner.add_node(node)
+        period = max((float(getattr(n, "spin_period", 0.0)) for n in nodes), default=0.0)
         while not stopping and context.ok():
+            start = time.monotonic()
             spinner.spin_once(timeout_sec=0.5)
+            rest = period - (time.monotonic() - start)
+            if rest > 0.0 and not stopping:
+                time.sleep(rest)
+        if period > 0.0 and context.ok():
+            spinner.spin_once(timeout_sec=0.0)  # what arrived before the signal
     except ParameterError as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
         code = EXIT_BAD_CONFIG

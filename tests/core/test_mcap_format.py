@@ -80,7 +80,8 @@ def _same(ros_msg: Any, other: Any, where: str = "") -> None:
             _same(getattr(ros_msg, name), getattr(other, name), f"{where}.{name}")
         return
     if isinstance(ros_msg, bytes) and isinstance(other, int):  # a byte field: rclpy b"N", 78
-        assert ros_msg == bytes([other]), where
+        # rosbags reads ``byte`` as int8 (ROS 1's meaning): b"\xc8" comes back as -56, same bits
+        assert ros_msg == bytes([other & 0xFF]), where
         return
     if not isinstance(ros_msg, str) and hasattr(ros_msg, "__len__"):  # arrays, bytes
         mine, theirs = list(ros_msg), list(other)

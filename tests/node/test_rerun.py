@@ -99,6 +99,7 @@ def test_rerunning_localization_reproduces_the_recorded_poses(ros: RosHarness,
     info = mcap_io.read_info(path)
     topics = {t.topic: t.count for t in info.topics}
     assert topics[f"{NS}/pose"] > 150 and topics[f"{NS}/observations"] > 40, topics
+    assert f"{NS}/image" not in topics  # excluded
     assert topics["/referee/state"] > 0 and topics["/cyan/team_world_model"] > 0, topics
     _read_everything(path, info)
 

@@ -1,0 +1,180 @@
+"""Cost of recording a match, and of ``omni-replay info`` on a 10-minute match's file.
+
+Run from the repository root: ``python bench/bench_recording.py [--duration 10] [--minutes 10]
+[--domain-id 40] [--save game.mcap | --recording game.mcap]`` (``--recording``: part 2 only, from
+a recording made before).
+
+1. A refereed 4v4 game (:func:`omni_bringup.match.play`, lockstep, both teams' whole stacks) of
+   ``--duration`` sim seconds with the recorder (``omni-node recorder``, its own process, every
+   topic but the eight omni-camera images) beside it. The recording's cost is the recorder
+   process's CPU time (user + system, from ``wait4``) as a fraction of the match's wall time
+   (the target is under 5 %: the share of one core it takes from the match), and as a share of
+   the CPU time of every process of the match.
+2. A file the size of a 10-minute match: the game's recorded messages, topic by topic, repeated
+   with shifted times to ``--minutes`` minutes of game at the recorded rates per sim second
+   (the sim span is the recorded ``/clock``'s), written by
+   :class:`omni_bringup.mcap_io.McapWriter` (zstd chunks, as the recorder writes). The figures
+   are the wall time of ``omni-replay info`` on it (a new process, as a person runs it), of
+   :func:`omni_bringup.mcap_io.read_info` in this process (target under 2 s), and of a scan of
+   the same file cut in the middle (no summary: the case of a killed recorder).
+
+Figures are printed; no assertion on any of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+from omni_bringup import mcap_io
+from omni_bringup.recorder import provenance, recorder_command
+
+ROOT = Path(__file__).resolve().parents[1]
+EXCLUDE = [".*/image$"]
+
+
+def _cpu(ru: resource.struct_rusage) -> float:
+    return ru.ru_utime + ru.ru_stime
+
+
+def record_match(path: Path, duration: float, domain_id: int) -> dict[str, float]:
+    """A ``duration`` s game with the recorder beside it; CPU and wall figures."""
+    from omni_bringup.match import play
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    cmd = recorder_command(path, exclude=EXCLUDE, metadata_json=json.dumps(
+        provenance(seed=1, bench="bench_recording")))
+    before = _cpu(resource.getrusage(resource.RUSAGE_CHILDREN))
+    with open(path.with_suffix(".log"), "wb") as log:
+        rec = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        time.sleep(3.0)  # up and looking for topics before the bridge's first tick
+        game = play("per-robot", 1, domain_id, duration, 20.0 * duration + 120.0, "baseline")
+    finally:
+        rec.send_signal(signal.SIGINT)
+        _pid, status, ru = os.wait4(rec.pid, 0)
+        rec.returncode = os.waitstatus_to_exitcode(status)
+    recorder_cpu = _cpu(ru)
+    match_cpu = _cpu(resource.getrusage(resource.RUSAGE_CHILDREN)) - before - recorder_cpu
+    match_cpu += _cpu(resource.getrusage(resource.RUSAGE_SELF))
+    return {"sim_s": game["sim_seconds"], "wall_s": game["wall_seconds"],
+            "recorder_cpu_s": recorder_cpu, "match_cpu_s": match_cpu,
+            "recorder_exit": float(rec.returncode)}
+
+
+def sim_span(src: Path) -> float:
+    """Sim seconds a recording covers: its first to its last ``/clock``."""
+    clock = [m.publish_time for m in mcap_io.read_messages(src, ["/clock"])]
+    if len(clock) < 2:
+        raise SystemExit(f"{src}: no /clock recorded: not a recorded game")
+    return (clock[-1] - clock[0]) * 1e-9
+
+
+def synthesize(src: Path, out: Path, minutes: float) -> tuple[int, float]:
+    """``src`` repeated to ``minutes`` minutes of game at its rates per sim second, log times
+    spread as in a real-time game, a chunk a second as the recorder closes them in a real-time
+    game; (messages, seconds to write)."""
+    info = mcap_io.read_info(src)
+    sim_s = sim_span(src)
+    span = max(info.end_ns - info.start_ns, 1)
+    scale = sim_s * 1e9 / span  # wall ns of the loaded lockstep run -> game ns
+    msgs = list(mcap_io.read_messages(src))
+    t0 = time.perf_counter()
+    writer = mcap_io.McapWriter(out, compression="zstd", flush_period=1e9,
+                                library="bench_recording")
+    writer.add_metadata(mcap_io.METADATA_NAME, info.metadata.get(mcap_io.METADATA_NAME, {}))
+    channels = {t.topic: writer.channel(t.topic, t.type, mcap_io.qos_yaml(t.qos))
+                for t in info.topics}
+    total = round(minutes * 60e9)
+    shift = 0
+    written = 0
+    next_chunk = 1_000_000_000
+    while shift < total:
+        for m in msgs:
+            t = round((m.log_time - info.start_ns) * scale) + shift
+            if t >= total:
+                break
+            if t >= next_chunk:  # the recorder closes a chunk every second (flush_period)
+                writer.flush()
+                next_chunk += 1_000_000_000
+            writer.write(channels[m.topic], m.data, info.start_ns + t)
+            written += 1
+        shift += round(sim_s * 1e9)
+    writer.close()
+    return written, time.perf_counter() - t0
+
+
+def record(rec: Path, args: argparse.Namespace) -> None:
+    """Part 1: the game with the recorder; prints its figures."""
+    print(f"== recording a {args.duration:.0f} s 4v4 game (domain {args.domain_id}) ...",
+          flush=True)
+    r = record_match(rec, args.duration, args.domain_id)
+    info = mcap_io.read_info(rec)
+    print(f"recorded {info.message_count} messages on {len(info.topics)} topics, "
+          f"{info.size / 1e6:.1f} MB in {info.chunks} chunks, recorder exit "
+          f"{r['recorder_exit']:.0f}, warnings: {info.warnings or 'none'}")
+    print(f"match: {r['sim_s']:.1f} s sim in {r['wall_s']:.1f} s wall; CPU of the match's "
+          f"processes {r['match_cpu_s']:.1f} s, of the recorder {r['recorder_cpu_s']:.2f} s")
+    print(f"recording cost: {100 * r['recorder_cpu_s'] / r['wall_s']:.2f} % of the match "
+          f"wall time (target < 5 %), {100 * r['recorder_cpu_s'] / r['match_cpu_s']:.2f} % "
+          "of the match's CPU time")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
+    parser.add_argument("--duration", type=float, default=10.0, help="game length, sim s")
+    parser.add_argument("--minutes", type=float, default=10.0, help="synthesized length")
+    parser.add_argument("--domain-id", type=int, default=40)
+    parser.add_argument("--save", help="keep the game's recording in this file")
+    parser.add_argument("--recording", help="a game recorded before: no new game")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = Path(args.recording) if args.recording else Path(tmp) / "match.mcap"
+        if not args.recording:
+            record(rec, args)
+        if args.save:
+            shutil.copyfile(rec, args.save)
+        info = mcap_io.read_info(rec)
+        per_s = info.message_count / max(sim_span(rec), 1e-9)
+        print(f"rate: {per_s:.0f} messages per sim second, "
+              f"{info.size / max(sim_span(rec), 1e-9) / 1e3:.0f} kB per sim second "
+              "(images excluded)")
+        big = Path(tmp) / "ten_minutes.mcap"
+        print(f"== synthesizing {args.minutes:.0f} minutes from it ...", flush=True)
+        n, write_s = synthesize(rec, big, args.minutes)
+        size = big.stat().st_size
+        print(f"wrote {n} messages, {size / 1e6:.1f} MB, in {write_s:.1f} s")
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "omni_bringup.replay", "info", str(big)],
+                              cwd=ROOT, capture_output=True, text=True)
+        cli_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        big_info = mcap_io.read_info(big)
+        read_s = time.perf_counter() - t0
+        print(f"omni-replay info: {cli_s:.2f} s (exit {proc.returncode}, new process, target "
+              f"< 2 s); read_info in process {read_s * 1e3:.1f} ms "
+              f"({big_info.message_count} messages, {big_info.chunks} chunks)")
+        cut = Path(tmp) / "cut.mcap"
+        with open(big, "rb") as f, open(cut, "wb") as g:
+            g.write(f.read(size // 2))
+        t0 = time.perf_counter()
+        cut_info = mcap_io.read_info(cut)
+        scan_s = time.perf_counter() - t0
+        print(f"read_info on the file cut in half (a scan): {scan_s:.2f} s, "
+              f"{cut_info.message_count} messages read back")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
