@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import heapq
+import io
 import os
 import re
 import struct
@@ -41,10 +42,12 @@ from pathlib import Path
 from typing import IO, Any
 
 import yaml
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
 from mcap.writer import CompressionType, IndexType, Writer
 
 __all__ = [
@@ -457,6 +460,17 @@ def _summary_info(p: Path, f: IO[bytes], size: int) -> Info:
     return info
 
 
+class _NoIndexReader(StreamReader):
+    """A stream reader that skips the message indexes after each chunk (a scan reads the
+    chunks themselves; parsing the indexes of a killed 10-minute game costs more than that)."""
+
+    def _read_record(self, opcode: int, length: int) -> Any:
+        if opcode == Opcode.MESSAGE_INDEX:
+            self._stream.read(length)
+            return None
+        return super()._read_record(opcode, length)
+
+
 class _Scan:
     """A front-to-back pass over a file without (usable) summary: records up to the first
     damaged one, whose offset and reason go into ``warnings``."""
@@ -475,8 +489,8 @@ class _Scan:
     def records(self) -> Iterator[Any]:
         """Top-level records, chunks kept whole (their content via :meth:`chunk_records`)."""
         self.file.seek(0)
-        reader = StreamReader(self.file, skip_magic=False, emit_chunks=True,
-                              validate_crcs=True)
+        reader = _NoIndexReader(self.file, skip_magic=False, emit_chunks=True,
+                                validate_crcs=True)
         try:
             for record in reader.records:
                 if isinstance(record, Chunk):
@@ -520,6 +534,40 @@ class _Scan:
         return records
 
 
+    def chunk_counts(self, chunk: Chunk) -> dict[int, tuple[int, int, int]]:
+        """channel id -> (messages, first, last log time) of a chunk, its schemas and channels
+        registered; the message records are not built (a killed 10-minute game has millions),
+        only their channel and log time read."""
+        out: dict[int, tuple[int, int, int]] = {}
+        try:
+            stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+            data = stream.read(size)
+            pos = 0
+            while pos + 9 <= size:
+                opcode = data[pos]
+                (length,) = struct.unpack_from("<Q", data, pos + 1)
+                body, pos = pos + 9, pos + 9 + length
+                if pos > size:
+                    raise ValueError("a record runs past the end of the chunk")
+                if opcode == Opcode.MESSAGE:
+                    cid, log_time = struct.unpack_from("<H4xQ", data, body)
+                    n, lo, hi = out.get(cid, (0, log_time, log_time))
+                    out[cid] = (n + 1, min(lo, log_time), max(hi, log_time))
+                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                    record = ReadDataStream(io.BytesIO(data[body:pos]))
+                    if opcode == Opcode.SCHEMA:
+                        schema = Schema.read(record)
+                        self.schemas[schema.id] = schema
+                    else:
+                        channel = Channel.read(record)
+                        self.channels[channel.id] = channel
+        except Exception as err:
+            self.warnings.append(f"{self.path.name}: a damaged chunk was skipped "
+                                 f"({_reason(err)})")
+            return {}
+        return out
+
+
 def _reason(err: BaseException) -> str:
     text = str(err) or type(err).__name__
     return text if len(text) < 200 else text[:200] + "..."
@@ -539,11 +587,10 @@ def read_info(path: str | Path) -> Info:
         for record in scan.records():
             if not isinstance(record, Chunk):
                 continue
-            for r in scan.chunk_records(record):
-                if isinstance(r, Message):
-                    counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
-                    start = r.log_time if start is None else min(start, r.log_time)
-                    end = r.log_time if end is None else max(end, r.log_time)
+            for cid, (n, lo, hi) in scan.chunk_counts(record).items():
+                counts[cid] = counts.get(cid, 0) + n
+                start = lo if start is None else min(start, lo)
+                end = hi if end is None else max(end, hi)
         if scan.header is None:
             raise RecordingError(f"{p}: truncated inside the MCAP header ({size} bytes): no "
                                  "message can be read")
@@ -596,6 +643,7 @@ def _scan_messages(p: Path, f: IO[bytes], size: int, reason: str, want: set[str]
                    warnings: list[str] | None) -> Iterator[RecordedMessage]:
     scan = _Scan(p, f, size, reason)
     heap: list[tuple[int, int, RecordedMessage]] = []
+    qos: dict[int, list[dict[str, Any]]] = {}  # per channel: one list its messages share
     n = 0
     for record in scan.records():
         if not isinstance(record, Chunk):
@@ -609,10 +657,11 @@ def _scan_messages(p: Path, f: IO[bytes], size: int, reason: str, want: set[str]
             if (start_ns is not None and r.log_time < start_ns) or (
                     end_ns is not None and r.log_time >= end_ns):
                 continue
+            if ch.id not in qos:
+                qos[ch.id] = parse_qos_yaml(ch.metadata.get("offered_qos_profiles", ""))
             schema = scan.schemas.get(ch.schema_id)
             msg = RecordedMessage(ch.topic, schema.name if schema else "", r.log_time,
-                                  r.publish_time, r.data, ch.id,
-                                  parse_qos_yaml(ch.metadata.get("offered_qos_profiles", "")))
+                                  r.publish_time, r.data, ch.id, qos[ch.id])
             heapq.heappush(heap, (r.log_time, n, msg))
             n += 1
         while heap and heap[0][0] < record.message_start_time:

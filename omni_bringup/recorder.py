@@ -11,7 +11,7 @@ system clock, taken when the sample reached the recorder's reader, not when the 
 it, so the order of topics in a lockstep run is kept); ``publish_time`` is the message's
 ``header.stamp`` when its type starts with a Header (a Clock: its time), else the log time.
 
-Messages are taken in rounds every ``batch_period`` (20 ms): a wake-up per message would cost a
+Messages are taken in rounds every ``batch_period`` (50 ms): a wake-up per message would cost a
 wait set of every recorded topic per message (a 4v4 game: 134 topics, about 6700 messages per sim
 second); the log times are the DDS reception times, so they do not change.
 
@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -155,7 +156,7 @@ class RecorderNode(OmniNode):
               min=0.05, max=60.0),
         Param("queue_depth", 1000, "subscription queue per topic (keep last)", min=1,
               max=100000, read_only=True),
-        Param("batch_period", 0.02, "wall seconds between two rounds that take what arrived "
+        Param("batch_period", 0.05, "wall seconds between two rounds that take what arrived "
               "(0: a round per wake-up, which costs a wait set per message); log times are "
               "DDS reception times, so a later take changes none", min=0.0, max=1.0,
               read_only=True),
@@ -246,9 +247,12 @@ class RecorderNode(OmniNode):
                 self.get_logger().error(f"not recording {topic}: type {type_name} not importable")
                 self.recorded[topic] = -1
                 continue
+            # no QoS event handlers (rclpy's default: two per subscription, each a waitable
+            # of every round): the requested QoS is one every publisher seen offers
             self._subs.append(self.create_subscription(
                 msg_type, topic, functools.partial(self._on_message, cid),
-                self._request_qos(offered), raw=True))
+                self._request_qos(offered), raw=True,
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)))
             self.recorded[topic] = cid
 
     def _request_qos(self, offered: Sequence[Mapping[str, Any]]) -> QoSProfile:

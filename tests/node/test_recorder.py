@@ -80,6 +80,8 @@ def test_a_recorded_run_reads_back_in_rosbags_and_mcap_ros2(ros: RosHarness,
         bridge, truth = run_robot(ros)
         ros.spin_until(lambda: bridge.lockstep.time >= 1.5, timeout=120.0, what="1.5 s sim",
                        status=lambda: f"at {bridge.lockstep.time:.2f} s")
+        ros.remove_node(bridge)  # no more ticks; what is on its way reaches the recorder
+        ros.spin_for(1.0)
         seen = [m.tick for m in truth.messages]
     finally:
         code = _stop(proc, signal.SIGINT)
@@ -113,7 +115,7 @@ def test_a_recorded_run_reads_back_in_rosbags_and_mcap_ros2(ros: RosHarness,
     assert counts == {t: i.count for t, i in topics.items() if i.count}
     # lockstep: the recorder was up before tick 0 and lost no tick
     assert ticks == list(range(len(ticks))), ticks[:10]
-    assert len(ticks) >= len(seen) - 2, (len(ticks), len(seen))
+    assert len(ticks) >= len(seen), (len(ticks), len(seen))
 
     with open(path, "rb") as f:
         decoded = sum(1 for _ in make_reader(f, decoder_factories=[DecoderFactory()])
