@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from omni_msgs.msg import Role, RoleAssignment, RoleAssignmentEntry, RoleParameters
+from omni_msgs.msg import GroundTruth, Role, RoleAssignment, RoleAssignmentEntry, RoleParameters
 from rclpy.serialization import deserialize_message
 from test_recorder import start_recorder
 
@@ -45,7 +45,7 @@ def _record(ros: RosHarness, path: Path, seconds: float) -> None:
     """A refereed one-robot game (the scenario tests' stack: referee, the robot's whole stack
     with kicker and Role Engine, the team's world model) with the robot as attacker."""
     specs = [sim_spec([NS], [START], 3, referee=True, referee_start="play", ball=[-0.5, 0.5],
-                      markers_rate=0.0, lockstep_timeout=2.0, start_settle=1.0)]
+                      markers_rate=0.0, lockstep_timeout=2.0, start_settle=2.0)]
     specs += robot_stack(NS, START, play=True)
     specs += team_stack("cyan", ["r1"], ai=False)
     roles = ros.publisher(RoleAssignment, "/cyan/role_assignment", qos.LATCHED)
@@ -54,9 +54,23 @@ def _record(ros: RosHarness, path: Path, seconds: float) -> None:
     proc = start_recorder(ros, path, exclude=[".*/image$"],
                           metadata_json=json.dumps(provenance(specs, seed=3)))
     try:
+        # the robot's and the team's nodes first, and the bridge (whose first tick starts the
+        # game) once the recorder subscribes to what they publish: on a loaded machine its
+        # discovery can lag the bridge's start_settle
         nodes = [ros.add_node(load_class(s.cls), s.name, namespace=s.namespace,
-                              parameter_overrides=s.parameters) for s in specs]
-        sim = nodes[0]
+                              parameter_overrides=s.parameters) for s in specs[1:]]
+        outputs = sorted({p.topic_name for n in nodes for p in n.publishers}
+                         - {"/rosout", "/parameter_events"})
+
+        def unrecorded() -> list[str]:
+            return [t for t in outputs if not any(
+                i.node_name == "recorder" for i in ros.io.get_subscriptions_info_by_topic(t))]
+
+        ros.spin_until(lambda: not unrecorded(), timeout=60.0, what="the recorder to subscribe",
+                       status=lambda: f"not yet: {unrecorded()}")
+        sim = ros.add_node(load_class(specs[0].cls), specs[0].name,
+                           parameter_overrides=specs[0].parameters)
+        nodes.append(sim)
         ros.spin_until(lambda: sim.lockstep.time >= seconds, timeout=180.0,
                        what=f"{seconds} s of sim time",
                        status=lambda: f"at {sim.lockstep.time:.2f} s")
@@ -100,6 +114,9 @@ def test_rerunning_localization_reproduces_the_recorded_poses(ros: RosHarness,
     topics = {t.topic: t.count for t in info.topics}
     assert topics[f"{NS}/pose"] > 150 and topics[f"{NS}/observations"] > 40, topics
     assert f"{NS}/image" not in topics  # excluded
+    first = next(mcap_io.read_messages(path, ["/sim/ground_truth"]))
+    assert deserialize_message(first.data, GroundTruth).tick == 0  # recorded from the start
+    assert topics[f"{NS}/odom"] == topics[f"{NS}/pose"] == topics["/clock"] - 1, topics
     assert topics["/referee/state"] > 0 and topics["/cyan/team_world_model"] > 0, topics
     _read_everything(path, info)
 
