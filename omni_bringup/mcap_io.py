@@ -27,7 +27,9 @@ read at all raises :class:`RecordingError` with what is wrong, never a bare libr
 
 from __future__ import annotations
 
+import functools
 import heapq
+import io
 import os
 import re
 import struct
@@ -40,10 +42,12 @@ from pathlib import Path
 from typing import IO, Any
 
 import yaml
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
 from mcap.writer import CompressionType, IndexType, Writer
 
 __all__ = [
@@ -170,7 +174,12 @@ def header_stamp_ns(data: bytes) -> int | None:
 
 
 # -- QoS --------------------------------------------------------------------------------------
-def _duration(ns: int | None) -> dict[str, int]:
+def _duration(ns: int | Mapping[str, Any] | None) -> dict[str, int]:
+    if isinstance(ns, Mapping):  # as parse_qos_yaml read it back
+        try:
+            ns = int(ns.get("sec", 0)) * 1_000_000_000 + int(ns.get("nsec", 0))
+        except (TypeError, ValueError):
+            ns = None
     if ns is None or ns <= 0 or ns >= 9223372036854775807:
         return dict(_INFINITE)
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
@@ -181,7 +190,8 @@ def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
     profiles given as mappings with ``history``, ``depth``, ``reliability``, ``durability``
     (words as rmw names them: keep_last, reliable, transient_local ...) and optionally
     ``deadline``, ``lifespan``, ``liveliness_lease_duration`` in nanoseconds (0 or None:
-    infinite), ``liveliness``, ``avoid_ros_namespace_conventions``."""
+    infinite) or as ``{sec, nsec}`` (what :func:`parse_qos_yaml` returns), ``liveliness``,
+    ``avoid_ros_namespace_conventions``."""
     out = []
     for p in profiles:
         out.append({
@@ -199,15 +209,25 @@ def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
     return yaml.safe_dump(out, sort_keys=False)
 
 
-def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
-    """``offered_qos_profiles`` back into mappings (empty or unreadable: no profiles)."""
+#: libyaml's loader where PyYAML has it: 134 channels of a match parse in ms, not seconds
+_YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+@functools.lru_cache(maxsize=256)
+def _qos_items(text: str) -> tuple[dict[str, Any], ...]:
     try:
-        items = yaml.safe_load(text) if text else []
+        items = yaml.load(text, Loader=_YAML_LOADER) if text else []  # a safe loader
     except yaml.YAMLError:
-        return []
+        return ()
     if not isinstance(items, list):
-        return []
-    return [dict(i) for i in items if isinstance(i, dict)]
+        return ()
+    return tuple(dict(i) for i in items if isinstance(i, dict))
+
+
+def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
+    """``offered_qos_profiles`` back into mappings (empty or unreadable: no profiles). The
+    channels of a recording mostly share a few texts: each is parsed once."""
+    return [dict(i) for i in _qos_items(text)]
 
 
 def latched(profiles: Sequence[Mapping[str, Any]]) -> bool:
@@ -440,6 +460,17 @@ def _summary_info(p: Path, f: IO[bytes], size: int) -> Info:
     return info
 
 
+class _NoIndexReader(StreamReader):
+    """A stream reader that skips the message indexes after each chunk (a scan reads the
+    chunks themselves; parsing the indexes of a killed 10-minute game costs more than that)."""
+
+    def _read_record(self, opcode: int, length: int) -> Any:
+        if opcode == Opcode.MESSAGE_INDEX:
+            self._stream.read(length)
+            return None
+        return super()._read_record(opcode, length)
+
+
 class _Scan:
     """A front-to-back pass over a file without (usable) summary: records up to the first
     damaged one, whose offset and reason go into ``warnings``."""
@@ -458,8 +489,8 @@ class _Scan:
     def records(self) -> Iterator[Any]:
         """Top-level records, chunks kept whole (their content via :meth:`chunk_records`)."""
         self.file.seek(0)
-        reader = StreamReader(self.file, skip_magic=False, emit_chunks=True,
-                              validate_crcs=True)
+        reader = _NoIndexReader(self.file, skip_magic=False, emit_chunks=True,
+                                validate_crcs=True)
         try:
             for record in reader.records:
                 if isinstance(record, Chunk):
@@ -503,6 +534,40 @@ class _Scan:
         return records
 
 
+    def chunk_counts(self, chunk: Chunk) -> dict[int, tuple[int, int, int]]:
+        """channel id -> (messages, first, last log time) of a chunk, its schemas and channels
+        registered; the message records are not built (a killed 10-minute game has millions),
+        only their channel and log time read."""
+        out: dict[int, tuple[int, int, int]] = {}
+        try:
+            stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+            data = stream.read(size)
+            pos = 0
+            while pos + 9 <= size:
+                opcode = data[pos]
+                (length,) = struct.unpack_from("<Q", data, pos + 1)
+                body, pos = pos + 9, pos + 9 + length
+                if pos > size:
+                    raise ValueError("a record runs past the end of the chunk")
+                if opcode == Opcode.MESSAGE:
+                    cid, log_time = struct.unpack_from("<H4xQ", data, body)
+                    n, lo, hi = out.get(cid, (0, log_time, log_time))
+                    out[cid] = (n + 1, min(lo, log_time), max(hi, log_time))
+                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                    record = ReadDataStream(io.BytesIO(data[body:pos]))
+                    if opcode == Opcode.SCHEMA:
+                        schema = Schema.read(record)
+                        self.schemas[schema.id] = schema
+                    else:
+                        channel = Channel.read(record)
+                        self.channels[channel.id] = channel
+        except Exception as err:
+            self.warnings.append(f"{self.path.name}: a damaged chunk was skipped "
+                                 f"({_reason(err)})")
+            return {}
+        return out
+
+
 def _reason(err: BaseException) -> str:
     text = str(err) or type(err).__name__
     return text if len(text) < 200 else text[:200] + "..."
@@ -522,11 +587,10 @@ def read_info(path: str | Path) -> Info:
         for record in scan.records():
             if not isinstance(record, Chunk):
                 continue
-            for r in scan.chunk_records(record):
-                if isinstance(r, Message):
-                    counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
-                    start = r.log_time if start is None else min(start, r.log_time)
-                    end = r.log_time if end is None else max(end, r.log_time)
+            for cid, (n, lo, hi) in scan.chunk_counts(record).items():
+                counts[cid] = counts.get(cid, 0) + n
+                start = lo if start is None else min(start, lo)
+                end = hi if end is None else max(end, hi)
         if scan.header is None:
             raise RecordingError(f"{p}: truncated inside the MCAP header ({size} bytes): no "
                                  "message can be read")
@@ -579,6 +643,7 @@ def _scan_messages(p: Path, f: IO[bytes], size: int, reason: str, want: set[str]
                    warnings: list[str] | None) -> Iterator[RecordedMessage]:
     scan = _Scan(p, f, size, reason)
     heap: list[tuple[int, int, RecordedMessage]] = []
+    qos: dict[int, list[dict[str, Any]]] = {}  # per channel: one list its messages share
     n = 0
     for record in scan.records():
         if not isinstance(record, Chunk):
@@ -592,10 +657,11 @@ def _scan_messages(p: Path, f: IO[bytes], size: int, reason: str, want: set[str]
             if (start_ns is not None and r.log_time < start_ns) or (
                     end_ns is not None and r.log_time >= end_ns):
                 continue
+            if ch.id not in qos:
+                qos[ch.id] = parse_qos_yaml(ch.metadata.get("offered_qos_profiles", ""))
             schema = scan.schemas.get(ch.schema_id)
             msg = RecordedMessage(ch.topic, schema.name if schema else "", r.log_time,
-                                  r.publish_time, r.data, ch.id,
-                                  parse_qos_yaml(ch.metadata.get("offered_qos_profiles", "")))
+                                  r.publish_time, r.data, ch.id, qos[ch.id])
             heapq.heappush(heap, (r.log_time, n, msg))
             n += 1
         while heap and heap[0][0] < record.message_start_time:
