@@ -1,11 +1,20 @@
-"""``make match``: the largest end-to-end piece of omni-soccer that exists, until omni-match does.
+"""``omni-match`` (``make match``): a refereed 4v4 match, its summary, PNG report and MCAP file.
 
-omni-match (issue 7: recording, report, replay, parallel matches) is not built yet. Until then
-this runs what exists, and says so. By default a refereed 4v4 game: the pybullet simulator with
-eight omni-cameras, and for every robot, in its own process, vision, odometry, localization,
-control, kicker and Role Engine, and for each team its world model and AI Core (cyan the full
-role table, magenta the baseline opponent), in lockstep over Fast DDS; it prints the score, the
-referee's commands and each robot's rotations per minute.
+By default a 60 s (sim time) 4v4 match, headless, in lockstep: the pybullet simulator with eight
+omni-cameras and the referee; for every robot, in its own process, vision, odometry,
+localization, control, kicker and Role Engine; for each team its world model and AI Core, both
+teams on the full role table (``--magenta baseline``, or ``--opponent baseline``, for the
+baseline opponent). A progress line on stderr shows sim time, score and the real-time factor.
+At the end it prints the summary (score, possession, kicks, shots, passes, distance per robot,
+time per role per robot: :mod:`omni_bringup.match_stats` defines them) and writes
+``out/match-<seed>.png`` (:mod:`omni_bringup.report`) and ``out/match-<seed>.mcap`` (every topic
+but the raw camera images, which would be ~40 MB per sim second; ``--record-images`` keeps
+them). ``--full-length`` plays two halves of the referee's half length and the break.
+
+``--matches N --jobs J`` plays seeds seed .. seed+N-1, J at a time, each its own ``omni-match``
+process on its own domain id, and reports cyan's wins, draws and losses, the win rate with its
+Wilson 95 % interval and the mean goal difference with its t 95 % interval.
+``--foxglove PORT`` serves the match live to Foxglove (:mod:`omni_bringup.foxglove`).
 
 ``--section8`` runs instead the chapter's section 8 experiments, one per robot, each its own
 process: the 1 m line, the pure rotation, the sinusoid A near the centre and the sinusoids B and
@@ -19,8 +28,9 @@ the chapter's. Two plants:
 * ``model``: the dynamics model (eq. 15) with the chapter's noise model on a perfect pose
   (Fig. 6, eq. 42-43): odometry and control only.
 
-    python -m omni_bringup.match [--duration 60] [--opponent baseline] [--seed 1] [--json]
-    python -m omni_bringup.match --section8 [--plant sim|model] [--grouping per-robot]
+    omni-match [--seed 1] [--duration 60] [--magenta baseline] [--json] [--foxglove 8765]
+    omni-match --matches 10 --jobs 2 [--duration 60]
+    omni-match --section8 [--plant sim|model] [--grouping per-robot]
 """
 
 from __future__ import annotations
@@ -221,144 +231,541 @@ def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wa
             "real_time_factor": sim / wall if wall > 0 else 0.0, "robots": rows}
 
 
+TABLES = ("full", "conservative", "baseline")
+MODES = ("lockstep", "realtime")
+
+
+def full_length() -> tuple[float, float]:
+    """The referee's half length and half-time break, s (a full match: two halves, a break)."""
+    from sim_bridge.referee import RefereeConfig
+
+    config = RefereeConfig()
+    return config.half_length, config.half_time_break
+
+
+class Progress:
+    """One line on ``stream``: sim time, score, real-time factor. On a terminal it updates in
+    place (at most 5 times a second); otherwise a plain line every ``period`` wall seconds."""
+
+    def __init__(self, total: float, stream: Any = None, period: float = 10.0) -> None:
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.total = total
+        self.period = 0.2 if self.tty else period
+        self._last = -math.inf
+        self.shown = False
+
+    def line(self, sim: float, wall: float, score: tuple[int, int]) -> str:
+        rtf = sim / wall if wall > 0 else 0.0
+        if math.isfinite(self.total):
+            frac = min(sim / self.total, 1.0) if self.total > 0 else 1.0
+            filled = round(20 * frac)
+            head = f"[{'#' * filled}{'.' * (20 - filled)}] {sim:6.1f}/{self.total:.0f} s"
+        else:
+            head = f"sim {sim:6.1f} s"
+        return (f"{head} | cyan {score[0]} : {score[1]} magenta | wall {wall:5.0f} s | "
+                f"{rtf:.2f}x real time")
+
+    def update(self, sim: float, wall: float, score: tuple[int, int], force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last < self.period:
+            return
+        self._last = now
+        text = self.line(sim, wall, score)
+        if self.tty:
+            self.stream.write(f"\r\033[K{text}")
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.tty and self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+class Observer:
+    """What the match runner records from the graph, as the plain records of match_stats."""
+
+    def __init__(self, node: Any, names: Sequence[str], foxglove: Any = None) -> None:
+        from omni_msgs.msg import (
+            GroundTruth,
+            KickerState,
+            RefereeCommand,
+            RefereeState,
+            Role,
+            RoleStatus,
+        )
+
+        from omni_bringup.match_stats import Command, Kick, RoleChange
+        from omni_runtime import qos
+        from omni_runtime.node import stamp_to_sec
+
+        self._stamp = stamp_to_sec
+        self._Command, self._Kick, self._RoleChange = Command, Kick, RoleChange
+        self.keys = [ns.strip("/") for ns in names]
+        self.rows: list[list[float]] = []
+        self.states: list[Any] = []
+        self.commands: list[Any] = []
+        self.kicks: list[Any] = []
+        self.roles: list[Any] = []
+        self.sides: list[tuple[float, bool]] = []
+        self._kick_count: dict[str, int] = {}
+        self._role: dict[str, str] = {}
+        self._foxglove = foxglove
+        self._command_names = {v: k for k, v in vars(RefereeCommand).items()
+                               if k.isupper() and not k.startswith("TEAM_")
+                               and isinstance(v, int)}
+        self._teams = {RefereeCommand.TEAM_CYAN: "cyan", RefereeCommand.TEAM_MAGENTA: "magenta"}
+        self._role_names = {v: k for k, v in vars(Role).items()
+                            if k.isupper() and isinstance(v, int)}
+        node.create_subscription(GroundTruth, "/sim/ground_truth", self._on_truth, qos.STREAM)
+        node.create_subscription(RefereeState, "/referee/state", self._on_state, qos.LATCHED)
+        node.create_subscription(RefereeCommand, "/referee/command", self._on_command,
+                                 qos.STREAM)
+        for ns, key in zip(names, self.keys, strict=True):
+            team = key.split("/")[0]
+            node.create_subscription(KickerState, f"{ns}/kicker_state",
+                                     lambda m, k=key: self._on_kicker(k, m), qos.STATE)
+            node.create_subscription(RoleStatus, f"{ns}/role_status",
+                                     lambda m, t=team: self._on_role(t, m), qos.STATE)
+
+    def sim_time(self) -> float:
+        return self._stamp(self.states[-1].header.stamp) if self.states else 0.0
+
+    def score(self) -> tuple[int, int]:
+        st = self.states[-1] if self.states else None
+        return (st.score_cyan, st.score_magenta) if st else (0, 0)
+
+    def _on_truth(self, msg: Any) -> None:
+        by_key = {f"{r.team}/{r.robot}": r for r in msg.robots}
+        if any(k not in by_key for k in self.keys):
+            return  # not this match's robots
+        row = [self._stamp(msg.header.stamp), msg.ball_position.x, msg.ball_position.y,
+               msg.ball_velocity.x, msg.ball_velocity.y]
+        for k in self.keys:
+            r = by_key[k]
+            row += [r.x, r.y, r.theta]
+        self.rows.append(row)
+        if self._foxglove is not None:
+            self._foxglove.truth(msg)
+
+    def _on_state(self, msg: Any) -> None:
+        self.states.append(msg)
+        t = self._stamp(msg.header.stamp)
+        if not self.sides or self.sides[-1][1] != msg.cyan_defends_negative_x:
+            self.sides.append((t, bool(msg.cyan_defends_negative_x)))
+        if self._foxglove is not None:
+            self._foxglove.referee(msg)
+
+    def _on_command(self, msg: Any) -> None:
+        self.commands.append(self._Command(
+            self._stamp(msg.header.stamp), self._command_names.get(msg.command, str(msg.command)),
+            self._teams.get(msg.team, "")))
+
+    def _on_kicker(self, key: str, msg: Any) -> None:
+        before = self._kick_count.get(key, 0)  # the count starts at 0 with the simulator
+        if msg.kicks > before:
+            t = self._stamp(msg.header.stamp)
+            self.kicks += [self._Kick(t, key)] * (msg.kicks - before)
+        self._kick_count[key] = max(before, msg.kicks)
+
+    def _on_role(self, team: str, msg: Any) -> None:
+        key = f"{team}/{msg.robot}"
+        role = self._role_names.get(msg.role.id, str(msg.role.id))
+        if self._role.get(key) != role:
+            self._role[key] = role
+            self.roles.append(self._RoleChange(self._stamp(msg.header.stamp), key, role))
+
+    def track(self) -> Any:
+        from omni_bringup.match_stats import Track
+
+        rows = sorted(self.rows, key=lambda r: r[0])
+        return Track.from_rows(self.keys, rows)
+
+
+def _git_revision() -> str:
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=os.path.dirname(os.path.abspath(__file__)), timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 else "unknown"
+
+
+def image_topics(names: Sequence[str]) -> list[str]:
+    """The raw omni-camera topics, left out of a recording unless asked for."""
+    return [f"{ns}/image" for ns in names]
+
+
 def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: float,
-         opponent: str, heads: int = 3) -> dict[str, Any]:
-    """A 4v4 game: both teams' full stacks (cyan full, magenta ``opponent`` table) for
-    ``duration`` s of sim time, refereed; returns score, the referee's command log and each
-    robot's complete rotations per minute (chapter 6, Fig. 14b) from the ground truth.
-    ``heads``: kicker heads the robots' behaviours use (3, or 1 for the comparison)."""
+         opponent: str, heads: int = 3, *, cyan: str = "full", mode: str = "lockstep",
+         full: bool = False, record: str | None = None, topics: Sequence[str] = (),
+         record_images: bool = False, report: str | None = None, foxglove: int | None = None,
+         progress: bool = True) -> dict[str, Any]:
+    """A refereed 4v4 match: both teams' whole stacks, cyan on the ``cyan`` role table, magenta
+    on ``opponent``'s, for ``duration`` s of sim time (``full``: until the referee ends the
+    second half of a full-length match), in ``mode`` (lockstep or realtime).
+
+    Returns the summary: score, the referee's command log, every robot's complete rotations per
+    minute (chapter 6, Fig. 14b), the statistics of :func:`omni_bringup.match_stats.summarize`,
+    wall seconds (``startup_seconds`` of them before the first tick), the real-time factor (sim
+    time over the wall time from the first tick), the CPU seconds of every process of the match
+    (startup included) and ``timed_out`` when ``timeout`` wall seconds ended it early.
+
+    ``record``: MCAP file of ``topics`` (all when empty; the raw images only with
+    ``record_images``); ``report``: PNG file; ``foxglove``: port of a live Foxglove server.
+    ``heads``: kicker heads the robots use (3, or 1 for the comparison of bench_team)."""
+    import resource
+
     import rclpy
-    from omni_msgs.msg import GroundTruth, RefereeCommand, RefereeState
+    from omni_msgs.msg import RefereeState
     from rclpy.context import Context
     from rclpy.node import Node
 
     from omni_bringup.launcher import Supervisor, group_nodes
+    from omni_bringup.match_stats import rotations_per_minute, summarize
     from omni_bringup.stack import robot_stack, sim_spec, team_stack
-    from omni_runtime import qos
     from omni_runtime.executor import LeanExecutor
     from sim_bridge.world import default_robots
 
+    for label, table in (("cyan", cyan), ("magenta", opponent)):
+        if table not in TABLES:
+            raise ValueError(f"{label} table {table!r} is not one of {', '.join(TABLES)}")
+    if mode not in MODES:
+        raise ValueError(f"mode {mode!r} is not one of {', '.join(MODES)}")
     lineup = default_robots()
     names = [f"/{s.key}" for s in lineup]
-    specs = [sim_spec(names, [s.pose for s in lineup], seed, half_length=max(duration, 1.0),
-                      markers_rate=0.0, lockstep_timeout=2.0)]
+    if full:
+        half, pause = full_length()
+        sim_params = {"half_length": half, "half_time_break": pause}
+        duration = math.inf
+    else:
+        sim_params = {"half_length": max(duration, 1.0)}
+    specs = [sim_spec(names, [s.pose for s in lineup], seed, markers_rate=0.0,
+                      lockstep_timeout=2.0, mode=mode, **sim_params)]
     for ns, spec in zip(names, lineup, strict=True):
         specs += robot_stack(ns, spec.pose, play=True, heads=heads)
-    specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table="full")
+    specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table=cyan)
     specs += team_stack("magenta", ["r1", "r2", "r3", "r4"], table=opponent)
+    if record:
+        from omni_bringup.recorder import recorder_spec
+
+        os.makedirs(os.path.dirname(os.path.abspath(record)), exist_ok=True)
+        specs.append(recorder_spec(
+            record, topics=tuple(topics),
+            exclude=() if record_images or topics else tuple(image_topics(names)),
+            metadata={"seed": str(seed), "cyan": cyan, "magenta": opponent,
+                      "grouping": grouping, "mode": mode, "heads": str(heads),
+                      "duration": "full" if full else f"{duration:g}",
+                      "git_revision": _git_revision()}))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
+    bridge = None
+    if foxglove is not None:
+        from omni_bringup.foxglove import FoxgloveBridge
+
+        bridge = FoxgloveBridge(foxglove)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
-    observer = Node("match_observer", context=context)
+    node = Node("match_observer", context=context)
     executor = LeanExecutor(context=context)
-    executor.add_node(observer)
-    states: list[Any] = []
-    commands: list[Any] = []
-    observer.create_subscription(RefereeState, "/referee/state", states.append, qos.LATCHED)
-    observer.create_subscription(RefereeCommand, "/referee/command", commands.append,
-                                 qos.STREAM)
-    turned: dict[str, float] = {}
-    last_theta: dict[str, float] = {}
-
-    def on_truth(msg: Any) -> None:  # complete rotations: the heading's total variation
-        for r in msg.robots:
-            key = f"{r.team}/{r.robot}"
-            if key in last_theta:
-                d = math.remainder(r.theta - last_theta[key], 2.0 * math.pi)
-                turned[key] = turned.get(key, 0.0) + abs(d)
-            last_theta[key] = r.theta
-
-    observer.create_subscription(GroundTruth, "/sim/ground_truth", on_truth, qos.STREAM)
+    executor.add_node(node)
+    seen = Observer(node, names, bridge)
     supervisor = Supervisor(group_nodes(specs, grouping), env=env, restart=False,
                             log=lambda m: None)
+    bar = Progress(duration) if progress else None
+    def cpu_now() -> float:
+        return sum(u.ru_utime + u.ru_stime for u in (
+            resource.getrusage(resource.RUSAGE_CHILDREN), resource.getrusage(resource.RUSAGE_SELF)))
+
+    cpu0 = cpu_now()
     wall0 = time.monotonic()
     supervisor.start()
 
-    def sim_now() -> float:
-        return _sim_time(states)
+    def ended() -> bool:
+        return bool(seen.states) and seen.states[-1].stage == RefereeState.STAGE_ENDED
+
+    first_tick: float | None = None  # wall time of the first ground truth: the match is on
+
+    def playing() -> float:
+        return time.monotonic() - first_tick if first_tick is not None else 0.0
 
     try:
-        last = 0.0
-        while (sim_now() < duration and time.monotonic() - wall0 < timeout
-               and supervisor.failed is None):
+        while (seen.sim_time() < duration and not ended() and supervisor.failed is None
+               and time.monotonic() - wall0 < timeout):
             executor.spin_once(timeout_sec=0.05)
             supervisor.poll()
-            now = time.monotonic()
-            if states and now - last > 5.0:
-                last = now
-                st = states[-1]
-                print(f"  sim {sim_now():6.1f} s | wall {now - wall0:5.1f} s | cyan "
-                      f"{st.score_cyan} : {st.score_magenta} magenta", flush=True)
+            if first_tick is None and seen.rows:
+                first_tick = time.monotonic()
+            if bar is not None and seen.states:
+                bar.update(seen.sim_time(), playing(), seen.score())
+        if bar is not None and seen.states:
+            bar.update(seen.sim_time(), playing(), seen.score(), force=True)
     finally:
+        if bar is not None:
+            bar.close()
         supervisor.stop()
-        observer.destroy_node()
+        node.destroy_node()
         context.try_shutdown()
+        if bridge is not None:
+            bridge.close()
+    wall, played = time.monotonic() - wall0, playing()
+    cpu = cpu_now() - cpu0  # every process of the match, the runner included
+    timed_out = not ended() and seen.sim_time() < duration
     if supervisor.failed:
         raise RuntimeError(supervisor.failed)
-    if not states:
-        raise RuntimeError("no referee state arrived: the simulator did not run")
-    wall = time.monotonic() - wall0
-    names_of = {v: k for k, v in vars(RefereeCommand).items()
-                if k.isupper() and not k.startswith("TEAM_") and isinstance(v, int)}
-    teams = {RefereeCommand.TEAM_CYAN: "cyan", RefereeCommand.TEAM_MAGENTA: "magenta"}
-    log = [(round(_sim_time([c]), 2),
-            names_of.get(c.command, str(c.command)), teams.get(c.team, "")) for c in commands]
-    st = states[-1]
-    minutes = max(sim_now(), 1e-9) / 60.0
-    rpm = {k: v / (2.0 * math.pi) / minutes for k, v in sorted(turned.items())}
-    return {"sim_seconds": sim_now(), "wall_seconds": wall, "real_time_factor": sim_now() / wall,
-            "score": {"cyan": st.score_cyan, "magenta": st.score_magenta},
-            "opponent": opponent, "grouping": grouping, "heads": heads,
-            "rotations_per_minute": rpm, "referee": log}
+    if not seen.states or not seen.rows:
+        raise RuntimeError("no referee state or ground truth arrived: the simulator did not run")
+    sim = seen.sim_time()
+    track = seen.track()
+    stats = summarize(track, commands=seen.commands, kicks=seen.kicks, roles=seen.roles,
+                      sides=seen.sides)
+    cyan_goals, magenta_goals = seen.score()
+    score = {"cyan": cyan_goals, "magenta": magenta_goals}
+    summary: dict[str, Any] = {
+        "sim_seconds": sim, "wall_seconds": wall, "startup_seconds": wall - played,
+        "real_time_factor": sim / played if played > 0 else 0.0, "timed_out": timed_out,
+        "cpu_seconds": cpu, "cpu_seconds_per_sim_second": cpu / sim if sim > 0 else None,
+        "score": score, "seed": seed, "cyan": cyan, "opponent": opponent,
+        "grouping": grouping, "mode": mode, "heads": heads,
+        "rotations_per_minute": rotations_per_minute(track),
+        "referee": [(round(c.t, 2), c.name, c.team) for c in seen.commands],
+        **stats.to_dict()}
+    if report:
+        from omni_bringup.report import write_report
+
+        write_report(report, track, stats, score, f"seed {seed}: cyan ({cyan}) {cyan_goals} : "
+                     f"{magenta_goals} magenta ({opponent}), {mode}, {grouping}")
+        summary["report"] = report
+    if record:
+        summary["record"] = record
+    return summary
+
+
+def _print_summary(game: dict[str, Any], out: Any) -> None:
+    score = game["score"]
+    print(f"\nfinal score: cyan ({game['cyan']}) {score['cyan']} : {score['magenta']} magenta "
+          f"({game['opponent']}) - {game['sim_seconds']:.1f} s of sim time in "
+          f"{game['wall_seconds']:.0f} s wall ({game['real_time_factor']:.2f}x real time, "
+          f"{game['cpu_seconds_per_sim_second']:.1f} CPU s per sim s), {game['mode']}, "
+          f"{game['grouping']}, seed {game['seed']}", file=out)
+    for g in game["goals"]:
+        print(f"  goal {g['team']} at {g['t']:.1f} s", file=out)
+    print(f"{'':12s} {'cyan':>8s} {'magenta':>8s}", file=out)
+    print(f"{'possession':12s} " + " ".join(f"{game['possession'][t] * 100:7.0f}%"
+                                            for t in ("cyan", "magenta")), file=out)
+    for key in ("kicks", "shots", "passes"):
+        print(f"{key:12s} " + " ".join(f"{game[key][t]:8d}" for t in ("cyan", "magenta")),
+              file=out)
+    print(f"({game['in_play_seconds']:.0f} s in play, {game['touches']} touches)", file=out)
+    print(f"{'robot':12s} {'distance':>9s} {'rot/min':>8s}  time per role", file=out)
+    for robot, dist in game["distance_m"].items():
+        roles = ", ".join(f"{r} {s:.0f} s" for r, s in game["role_seconds"].get(robot,
+                                                                               {}).items())
+        print(f"{robot:12s} {dist:7.1f} m {game['rotations_per_minute'][robot]:8.1f}  "
+              f"{roles or '-'}", file=out)
+    for key, what in (("record", "recording"), ("report", "report")):
+        if key in game:
+            print(f"{what}: {game[key]}", file=out)
+
+
+def _domains(spec: str, jobs: int) -> list[int]:
+    """``--domain-id``: one id (jobs use it and the next ones) or one per job, comma-separated."""
+    try:
+        ids = [int(v) for v in spec.split(",")]
+    except ValueError:
+        raise ValueError(f"--domain-id {spec!r}: an integer or a comma-separated list") from None
+    if len(ids) == 1:
+        ids = [ids[0] + k for k in range(jobs)]
+    if len(ids) < jobs or len(set(ids)) != len(ids):
+        raise ValueError(f"--domain-id {spec!r}: need {jobs} distinct ids for --jobs {jobs}")
+    if not all(0 <= d <= 101 for d in ids):
+        raise ValueError(f"--domain-id {spec!r}: ids must be in 0..101")
+    return ids[:jobs]
+
+
+def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[int]) -> int:
+    """``--matches N --jobs J``: each match its own omni-match process (``--json``) on a domain
+    of its own; then cyan's wins, draws and losses with the intervals of match_stats."""
+    import subprocess
+    import tempfile
+
+    from omni_bringup.match_stats import aggregate
+
+    seeds = list(range(args.seed, args.seed + args.matches))
+    free = list(domains)
+    running: dict[int, tuple[subprocess.Popen[str], int, Any]] = {}
+    games: dict[int, dict[str, Any]] = {}
+    failures: list[str] = []
+    wall0 = time.monotonic()
+    pending = list(seeds)
+    while pending or running:
+        while pending and free:
+            seed, domain = pending.pop(0), free.pop(0)
+            log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (closed when it ends)
+            cmd = [sys.executable, "-m", "omni_bringup.match", *child_args, "--json",
+                   "--seed", str(seed), "--domain-id", str(domain)]
+            if not args.no_record:
+                cmd += ["--record", os.path.join(args.out, f"match-{seed}.mcap")]
+            cmd += ["--report", os.path.join(args.out, f"match-{seed}.png")]
+            running[seed] = (subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log,
+                                              text=True), domain, log)
+        time.sleep(0.2)
+        for seed, (proc, domain, log) in list(running.items()):
+            if proc.poll() is None:
+                continue
+            out = proc.stdout.read() if proc.stdout else ""
+            del running[seed]
+            free.append(domain)
+            if proc.returncode == 0:
+                games[seed] = json.loads(out)
+                g = games[seed]["score"]
+                print(f"  seed {seed}: cyan {g['cyan']} : {g['magenta']} magenta "
+                      f"({len(games)}/{len(seeds)} done, {time.monotonic() - wall0:.0f} s)",
+                      file=sys.stderr, flush=True)
+            else:
+                log.seek(0)
+                tail = log.read().strip().splitlines()[-5:]
+                failures.append(f"seed {seed}: exit code {proc.returncode}: "
+                                + " | ".join(tail))
+                print(f"  {failures[-1]}", file=sys.stderr, flush=True)
+            log.close()
+    if not games:
+        print("every match failed", file=sys.stderr)
+        return 1
+    result = aggregate([games[s]["score"] for s in seeds if s in games])
+    result |= {"games": [{"seed": s, **games[s]["score"]} for s in seeds if s in games],
+               "failed": failures, "cyan": args.cyan, "opponent": args.magenta,
+               "wall_seconds": time.monotonic() - wall0,
+               "real_time_factor": sum(games[s]["sim_seconds"] for s in games)
+               / max(sum(games[s]["wall_seconds"] for s in games), 1e-9)}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        lo, hi = result["cyan_win_rate_ci95"]
+        dlo, dhi = result["mean_goal_difference_ci95"]
+        print(f"{result['matches']} matches, cyan ({args.cyan}) vs magenta ({args.magenta}): "
+              f"{result['cyan_wins']} won, {result['draws']} drawn, {result['cyan_losses']} lost"
+              f"\ncyan win rate {result['cyan_win_rate']:.2f} (Wilson 95 %: {lo:.2f} .. "
+              f"{hi:.2f}); mean goal difference {result['mean_goal_difference']:+.2f} (t 95 %: "
+              + (f"{dlo:+.2f} .. {dhi:+.2f})" if dlo is not None else "needs 2 matches)"))
+        if failures:
+            print(f"{len(failures)} failed: " + "; ".join(failures))
+    return 0 if not failures else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="make match", description=(__doc__ or "").split("\n")[0])
+    parser = argparse.ArgumentParser(prog="omni-match", description=(__doc__ or "").split(
+        "\n")[0].replace("``", ""), formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--section8", action="store_true",
                         help="instead of the game: the chapter's section 8 experiments")
-    parser.add_argument("--duration", type=float, default=60.0, help="game length, sim s")
-    parser.add_argument("--opponent", default="baseline", choices=("full", "conservative",
-                                                                   "baseline"))
-    parser.add_argument("--plant", default="sim", choices=("sim", "model"),
-                        help="sim: pybullet + vision + localization; model: eq. 15 + noise")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--duration", type=float, default=60.0, help="match length, sim s")
+    parser.add_argument("--full-length", action="store_true",
+                        help="two halves of the referee's half length and the break")
+    parser.add_argument("--cyan", default="full", choices=TABLES, help="cyan's role table")
+    parser.add_argument("--magenta", "--opponent", dest="magenta", default="full",
+                        choices=TABLES, help="magenta's role table")
     parser.add_argument("--grouping", default="per-robot",
                         choices=("per-robot", "per-node", "single"))
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--domain-id", type=int, default=90)
+    parser.add_argument("--mode", default="lockstep", choices=MODES,
+                        help="lockstep (repeatable) or realtime (paced by the wall clock)")
+    parser.add_argument("--out", default="out", help="folder of the default record and report")
+    parser.add_argument("--record", metavar="FILE.mcap",
+                        help="MCAP file (default: OUT/match-SEED.mcap)")
+    parser.add_argument("--no-record", action="store_true", help="record nothing")
+    parser.add_argument("--topics", default="",
+                        help="comma-separated topics to record (default: all but the images)")
+    parser.add_argument("--record-images", action="store_true",
+                        help="record the raw camera images too (~40 MB per sim s)")
+    parser.add_argument("--report", metavar="FILE.png",
+                        help="PNG report (default: OUT/match-SEED.png)")
+    parser.add_argument("--json", action="store_true",
+                        help="the summary as JSON on stdout, nothing else there")
+    parser.add_argument("--foxglove", type=int, metavar="PORT",
+                        help="serve the match live to Foxglove on this port")
+    parser.add_argument("--matches", type=int, default=1, help="matches, seeds SEED..")
+    parser.add_argument("--jobs", type=int, default=1, help="matches played at once")
+    parser.add_argument("--domain-id", default="90",
+                        help="ROS domain id (with --jobs: the first, or one per job: 80,81)")
     parser.add_argument("--timeout", type=float, default=None,
-                        help="wall seconds at most (default: 10 x the game, 300 for section 8)")
-    parser.add_argument("--sim-seconds", type=float, default=30.0, help="sim seconds at most")
-    parser.add_argument("--json", action="store_true")
+                        help="wall seconds at most per match (default: 10 x its length + 60)")
+    parser.add_argument("--plant", default="sim", choices=("sim", "model"),
+                        help="--section8: sim (pybullet + vision + localization) or model "
+                        "(eq. 15 + noise)")
+    parser.add_argument("--sim-seconds", type=float, default=30.0,
+                        help="--section8: sim seconds at most")
     args = parser.parse_args(argv)
-    if not 0 <= args.domain_id <= 101:
-        parser.error("--domain-id must be in 0..101")
-    if args.timeout is None:
-        args.timeout = 300.0 if args.section8 else 10.0 * args.duration + 60.0
-    if not args.section8:
-        print("omni-match (issue 7: recording, report, replay) is not built yet. Running the "
-              f"largest end-to-end piece that exists:\na {args.duration:.0f} s 4v4 game, cyan "
-              f"(full team) vs magenta ({args.opponent}), both teams' whole stacks, lockstep.",
-              flush=True)
-        try:
-            game = play(args.grouping, args.seed, args.domain_id, args.duration, args.timeout,
-                        args.opponent)
-        except RuntimeError as err:
-            print(f"match failed: {err}", file=sys.stderr)
-            return 1
-        if args.json:
-            print(json.dumps(game, indent=2))
-        else:
-            print(f"final score: cyan {game['score']['cyan']} : {game['score']['magenta']} "
-                  f"magenta ({game['sim_seconds']:.1f} s in {game['wall_seconds']:.0f} s wall, "
-                  f"{game['real_time_factor']:.2f}x real time)")
-            print("referee:")
-            for t, name, team in game["referee"]:
-                print(f"  {t:7.2f} s  {name} {team}")
-            rpm = game["rotations_per_minute"]
-            print("complete rotations per minute: " + ", ".join(
-                f"{k} {v:.1f}" for k, v in rpm.items()))
-        return 0
+    try:
+        domains = _domains(args.domain_id, max(1, args.jobs))
+    except ValueError as err:
+        parser.error(str(err))
+    if args.matches < 1 or args.jobs < 1:
+        parser.error("--matches and --jobs must be at least 1")
+    if not args.duration > 0 or not math.isfinite(args.duration):
+        parser.error("--duration must be a positive number of sim seconds")
+    if args.foxglove is not None and not 0 < args.foxglove < 65536:
+        parser.error("--foxglove must be a port in 1..65535")
+    if args.section8:
+        return _section8(args, domains[0])
+    if args.matches > 1:
+        if args.record or args.report or args.foxglove is not None:
+            parser.error("--record, --report and --foxglove name one match's files or port; "
+                         "with --matches every match writes OUT/match-SEED.mcap and .png")
+        child = ["--duration", str(args.duration), "--cyan", args.cyan, "--magenta",
+                 args.magenta, "--grouping", args.grouping, "--mode", args.mode]
+        child += ["--full-length"] * args.full_length + ["--record-images"] * args.record_images
+        child += ["--topics", args.topics] if args.topics else []
+        child += ["--timeout", str(args.timeout)] if args.timeout is not None else []
+        return _play_many(args, child, domains)
+    return _play_one(args, domains[0])
+
+
+def _play_one(args: argparse.Namespace, domain_id: int) -> int:
+    half, pause = full_length()
+    length = 2.0 * half + pause if args.full_length else args.duration
+    timeout = args.timeout if args.timeout is not None else 10.0 * length + 60.0
+    record = None if args.no_record else (
+        args.record or os.path.join(args.out, f"match-{args.seed}.mcap"))
+    report = args.report or os.path.join(args.out, f"match-{args.seed}.png")
+    info = sys.stderr if args.json else sys.stdout
+    what = "full-length" if args.full_length else f"{args.duration:g} s"
+    print(f"omni-match: a {what} 4v4 match, cyan ({args.cyan}) vs magenta ({args.magenta}), "
+          f"both teams' whole stacks, {args.mode}, {args.grouping}, seed {args.seed}, domain "
+          f"{domain_id}", file=info, flush=True)
+    stdout = None
+    if args.json:  # the nodes' processes inherit fd 1: point it at stderr while they run
+        sys.stdout.flush()
+        stdout = os.dup(1)
+        os.dup2(2, 1)
+    try:
+        game = play(args.grouping, args.seed, domain_id, args.duration, timeout, args.magenta,
+                    cyan=args.cyan, mode=args.mode, full=args.full_length, record=record,
+                    topics=[t for t in args.topics.split(",") if t],
+                    record_images=args.record_images, report=report, foxglove=args.foxglove)
+    except (RuntimeError, ValueError, OSError, ImportError) as err:
+        print(f"match failed: {err}", file=sys.stderr)
+        return 1
+    finally:
+        if stdout is not None:
+            os.dup2(stdout, 1)
+            os.close(stdout)
+    if game["timed_out"]:
+        print(f"warning: stopped by the wall-clock timeout ({timeout:.0f} s) at "
+              f"{game['sim_seconds']:.1f} s of sim time", file=sys.stderr)
+    if args.json:
+        print(json.dumps(game, indent=2))
+    else:
+        _print_summary(game, sys.stdout)
+    return 0
+
+
+def _section8(args: argparse.Namespace, domain_id: int) -> int:
+    timeout = args.timeout if args.timeout is not None else 300.0
     stack = ("the pybullet simulator with 8 omni-cameras; per robot vision, odometry, "
              "localization\nand control" if args.plant == "sim" else
              "the eq. 15 model bridge with the chapter's feedback noise; per robot odometry\n"
@@ -366,7 +773,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"The chapter's section 8 experiments: {stack}, each robot its own process,\nin "
           "lockstep.", flush=True)
     try:
-        summary = run(args.plant, args.grouping, args.seed, args.domain_id, args.timeout,
+        summary = run(args.plant, args.grouping, args.seed, domain_id, timeout,
                       args.sim_seconds)
     except RuntimeError as err:
         print(f"match failed: {err}", file=sys.stderr)

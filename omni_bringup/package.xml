@@ -22,6 +22,9 @@
   <exec_depend>omni_kinematics</exec_depend>
   <exec_depend>sim_bridge</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- omni-match: statistics, report; foxglove-sdk has no rosdep key yet -->
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>
