@@ -41,6 +41,7 @@ import math
 import os
 import sys
 import time
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -305,7 +306,9 @@ class Observer:
         self._stamp = stamp_to_sec
         self._Command, self._Kick, self._RoleChange = Command, Kick, RoleChange
         self.keys = [ns.strip("/") for ns in names]
-        self.rows: list[list[float]] = []
+        #: ground truth rows (t, ball x, y, vx, vy, then x, y, theta per robot), flat: a
+        #: full-length match is 126 000 of them
+        self.rows = array("d")
         self.states: list[Any] = []
         self.commands: list[Any] = []
         self.kicks: list[Any] = []
@@ -342,12 +345,11 @@ class Observer:
         by_key = {f"{r.team}/{r.robot}": r for r in msg.robots}
         if any(k not in by_key for k in self.keys):
             return  # not this match's robots
-        row = [self._stamp(msg.header.stamp), msg.ball_position.x, msg.ball_position.y,
-               msg.ball_velocity.x, msg.ball_velocity.y]
+        self.rows.extend((self._stamp(msg.header.stamp), msg.ball_position.x,
+                          msg.ball_position.y, msg.ball_velocity.x, msg.ball_velocity.y))
         for k in self.keys:
             r = by_key[k]
-            row += [r.x, r.y, r.theta]
-        self.rows.append(row)
+            self.rows.extend((r.x, r.y, r.theta))
         if self._foxglove is not None:
             self._foxglove.truth(msg)
 
@@ -381,8 +383,8 @@ class Observer:
     def track(self) -> Any:
         from omni_bringup.match_stats import Track
 
-        rows = sorted(self.rows, key=lambda r: r[0])
-        return Track.from_rows(self.keys, rows)
+        rows = np.frombuffer(self.rows, dtype=float).reshape(-1, 5 + 3 * len(self.keys))
+        return Track.from_rows(self.keys, rows[np.argsort(rows[:, 0], kind="stable")])
 
 
 def _git_revision() -> str:
@@ -451,17 +453,18 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         specs += robot_stack(ns, spec.pose, play=True, heads=heads)
     specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table=cyan)
     specs += team_stack("magenta", ["r1", "r2", "r3", "r4"], table=opponent)
-    if record:
+    groups = group_nodes(specs, grouping)
+    if record:  # always its own process, whatever the grouping of the match
         from omni_bringup.recorder import recorder_spec
 
         os.makedirs(os.path.dirname(os.path.abspath(record)), exist_ok=True)
-        specs.append(recorder_spec(
+        groups["recorder"] = [recorder_spec(
             record, topics=tuple(topics),
             exclude=() if record_images or topics else tuple(image_topics(names)),
             metadata={"seed": str(seed), "cyan": cyan, "magenta": opponent,
                       "grouping": grouping, "mode": mode, "heads": str(heads),
                       "duration": "full" if full else f"{duration:g}",
-                      "git_revision": _git_revision()}))
+                      "git_revision": _git_revision()})]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
     bridge = None
@@ -475,8 +478,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     executor = LeanExecutor(context=context)
     executor.add_node(node)
     seen = Observer(node, names, bridge)
-    supervisor = Supervisor(group_nodes(specs, grouping), env=env, restart=False,
-                            log=lambda m: None)
+    supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None)
     bar = Progress(duration) if progress else None
     def cpu_now() -> float:
         return sum(u.ru_utime + u.ru_stime for u in (
@@ -588,6 +590,16 @@ def _domains(spec: str, jobs: int) -> list[int]:
     return ids[:jobs]
 
 
+def _outcome(code: int, out: str, log: Any) -> tuple[dict[str, Any] | None, str]:
+    """A finished match process: its summary, or why there is none."""
+    if code == 0:
+        return json.loads(out), ""
+    if code == 1 and out.strip():  # it printed its summary: a match the timeout stopped
+        return None, f"timed out at {json.loads(out)['sim_seconds']:.1f} s of sim time"
+    log.seek(0)
+    return None, f"exit code {code}: " + " | ".join(log.read().strip().splitlines()[-5:])
+
+
 def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[int]) -> int:
     """``--matches N --jobs J``: each match its own omni-match process (``--json``) on a domain
     of its own; then cyan's wins, draws and losses with the intervals of match_stats."""
@@ -598,7 +610,7 @@ def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[in
 
     seeds = list(range(args.seed, args.seed + args.matches))
     free = list(domains)
-    running: dict[int, tuple[subprocess.Popen[str], int, Any]] = {}
+    running: dict[int, tuple[subprocess.Popen[str], int, Any, Any]] = {}
     games: dict[int, dict[str, Any]] = {}
     failures: list[str] = []
     wall0 = time.monotonic()
@@ -606,33 +618,33 @@ def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[in
     while pending or running:
         while pending and free:
             seed, domain = pending.pop(0), free.pop(0)
-            log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (closed when it ends)
+            # files, not pipes, so that a long summary never blocks the child (closed below)
+            out = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
+            log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
             cmd = [sys.executable, "-m", "omni_bringup.match", *child_args, "--json",
                    "--seed", str(seed), "--domain-id", str(domain)]
-            if not args.no_record:
-                cmd += ["--record", os.path.join(args.out, f"match-{seed}.mcap")]
+            cmd += ["--no-record"] if args.no_record else [
+                "--record", os.path.join(args.out, f"match-{seed}.mcap")]
             cmd += ["--report", os.path.join(args.out, f"match-{seed}.png")]
-            running[seed] = (subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log,
-                                              text=True), domain, log)
+            running[seed] = (subprocess.Popen(cmd, stdout=out, stderr=log, text=True), domain,
+                             out, log)
         time.sleep(0.2)
-        for seed, (proc, domain, log) in list(running.items()):
+        for seed, (proc, domain, out, log) in list(running.items()):
             if proc.poll() is None:
                 continue
-            out = proc.stdout.read() if proc.stdout else ""
             del running[seed]
             free.append(domain)
-            if proc.returncode == 0:
-                games[seed] = json.loads(out)
-                g = games[seed]["score"]
-                print(f"  seed {seed}: cyan {g['cyan']} : {g['magenta']} magenta "
-                      f"({len(games)}/{len(seeds)} done, {time.monotonic() - wall0:.0f} s)",
-                      file=sys.stderr, flush=True)
+            out.seek(0)
+            game, failure = _outcome(proc.returncode, out.read(), log)
+            if game is not None:
+                games[seed] = game
+                print(f"  seed {seed}: cyan {game['score']['cyan']} : "
+                      f"{game['score']['magenta']} magenta ({len(games)}/{len(seeds)} done, "
+                      f"{time.monotonic() - wall0:.0f} s)", file=sys.stderr, flush=True)
             else:
-                log.seek(0)
-                tail = log.read().strip().splitlines()[-5:]
-                failures.append(f"seed {seed}: exit code {proc.returncode}: "
-                                + " | ".join(tail))
+                failures.append(f"seed {seed}: {failure}")
                 print(f"  {failures[-1]}", file=sys.stderr, flush=True)
+            out.close()
             log.close()
     if not games:
         print("every match failed", file=sys.stderr)
@@ -693,7 +705,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--domain-id", default="90",
                         help="ROS domain id (with --jobs: the first, or one per job: 80,81)")
     parser.add_argument("--timeout", type=float, default=None,
-                        help="wall seconds at most per match (default: 10 x its length + 60)")
+                        help="wall seconds at most per match, a guard against a hang "
+                        "(default: 30 x its length + 300)")
     parser.add_argument("--plant", default="sim", choices=("sim", "model"),
                         help="--section8: sim (pybullet + vision + localization) or model "
                         "(eq. 15 + noise)")
@@ -728,7 +741,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _play_one(args: argparse.Namespace, domain_id: int) -> int:
     half, pause = full_length()
     length = 2.0 * half + pause if args.full_length else args.duration
-    timeout = args.timeout if args.timeout is not None else 10.0 * length + 60.0
+    timeout = args.timeout if args.timeout is not None else 30.0 * length + 300.0
     record = None if args.no_record else (
         args.record or os.path.join(args.out, f"match-{args.seed}.mcap"))
     report = args.report or os.path.join(args.out, f"match-{args.seed}.png")
@@ -761,7 +774,7 @@ def _play_one(args: argparse.Namespace, domain_id: int) -> int:
         print(json.dumps(game, indent=2))
     else:
         _print_summary(game, sys.stdout)
-    return 0
+    return 1 if game["timed_out"] else 0
 
 
 def _section8(args: argparse.Namespace, domain_id: int) -> int:

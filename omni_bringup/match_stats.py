@@ -103,7 +103,8 @@ class Track:
             raise ValueError("Track: sample times decrease")
 
     @classmethod
-    def from_rows(cls, robots: Sequence[str], rows: Sequence[Sequence[float]]) -> Track:
+    def from_rows(cls, robots: Sequence[str],
+                  rows: Sequence[Sequence[float]] | np.ndarray) -> Track:
         """From rows ``(t, ball x, ball y, ball vx, ball vy, x1, y1, theta1, x2, ...)``."""
         a = np.asarray(rows, dtype=float).reshape(-1, 5 + 3 * len(robots))
         return cls(a[:, 0], a[:, 1:3], a[:, 3:5], tuple(robots),
