@@ -25,6 +25,8 @@
   <!-- omni-match: statistics, report; foxglove-sdk has no rosdep key yet -->
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- recorder and omni-replay (mcap, mcap_ros2 have no rosdep key: pip) -->
+  <exec_depend>rosgraph_msgs</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>
