@@ -39,6 +39,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import time
 from array import array
@@ -387,20 +388,10 @@ class Observer:
         return Track.from_rows(self.keys, rows[np.argsort(rows[:, 0], kind="stable")])
 
 
-def _git_revision() -> str:
-    import subprocess
-
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=os.path.dirname(os.path.abspath(__file__)), timeout=10)
-    except (OSError, subprocess.TimeoutExpired):
-        return "unknown"
-    return out.stdout.strip() if out.returncode == 0 else "unknown"
-
-
 def image_topics(names: Sequence[str]) -> list[str]:
-    """The raw omni-camera topics, left out of a recording unless asked for."""
-    return [f"{ns}/image" for ns in names]
+    """Regular expressions of the raw omni-camera topics, left out of a recording unless asked
+    for (eight 240 x 240 rgb8 images at 30 Hz: about 40 MB per sim second)."""
+    return [f"^{re.escape(ns)}/image$" for ns in names]
 
 
 def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: float,
@@ -454,17 +445,16 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table=cyan)
     specs += team_stack("magenta", ["r1", "r2", "r3", "r4"], table=opponent)
     groups = group_nodes(specs, grouping)
-    if record:  # always its own process, whatever the grouping of the match
-        from omni_bringup.recorder import recorder_spec
+    if record:  # its own process whatever the grouping, started first: tick 0 is recorded
+        from omni_bringup.recorder import provenance, recorder_spec
 
         os.makedirs(os.path.dirname(os.path.abspath(record)), exist_ok=True)
-        groups["recorder"] = [recorder_spec(
+        groups = {"recorder": [recorder_spec(
             record, topics=tuple(topics),
             exclude=() if record_images or topics else tuple(image_topics(names)),
-            metadata={"seed": str(seed), "cyan": cyan, "magenta": opponent,
-                      "grouping": grouping, "mode": mode, "heads": str(heads),
-                      "duration": "full" if full else f"{duration:g}",
-                      "git_revision": _git_revision()})]
+            metadata=provenance(specs, seed, cyan=cyan, magenta=opponent, grouping=grouping,
+                                mode=mode, heads=heads,
+                                duration="full" if full else duration))], **groups}
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
     bridge = None
@@ -600,6 +590,23 @@ def _outcome(code: int, out: str, log: Any) -> tuple[dict[str, Any] | None, str]
     return None, f"exit code {code}: " + " | ".join(log.read().strip().splitlines()[-5:])
 
 
+def _print_aggregate(result: dict[str, Any], out: Any) -> None:
+    """The plain-text form of the result of ``--matches``."""
+    lo, hi = result["cyan_win_rate_ci95"]
+    dlo, dhi = result["mean_goal_difference_ci95"]
+    print(f"{result['matches']} matches, cyan ({result['cyan']}) vs magenta "
+          f"({result['opponent']}): {result['cyan_wins']} won, {result['draws']} drawn, "
+          f"{result['cyan_losses']} lost\ncyan win rate {result['cyan_win_rate']:.2f} (Wilson "
+          f"95 %: {lo:.2f} .. {hi:.2f}); mean goal difference "
+          f"{result['mean_goal_difference']:+.2f} (t 95 %: "
+          + (f"{dlo:+.2f} .. {dhi:+.2f})" if dlo is not None else "needs 2 matches)"), file=out)
+    for game in result["games"]:
+        print(f"  seed {game['seed']}: cyan {game['cyan']} : {game['magenta']} magenta",
+              file=out)
+    if result["failed"]:
+        print(f"{len(result['failed'])} failed: " + "; ".join(result["failed"]), file=out)
+
+
 def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[int]) -> int:
     """``--matches N --jobs J``: each match its own omni-match process (``--json``) on a domain
     of its own; then cyan's wins, draws and losses with the intervals of match_stats."""
@@ -658,15 +665,7 @@ def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[in
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        lo, hi = result["cyan_win_rate_ci95"]
-        dlo, dhi = result["mean_goal_difference_ci95"]
-        print(f"{result['matches']} matches, cyan ({args.cyan}) vs magenta ({args.magenta}): "
-              f"{result['cyan_wins']} won, {result['draws']} drawn, {result['cyan_losses']} lost"
-              f"\ncyan win rate {result['cyan_win_rate']:.2f} (Wilson 95 %: {lo:.2f} .. "
-              f"{hi:.2f}); mean goal difference {result['mean_goal_difference']:+.2f} (t 95 %: "
-              + (f"{dlo:+.2f} .. {dhi:+.2f})" if dlo is not None else "needs 2 matches)"))
-        if failures:
-            print(f"{len(failures)} failed: " + "; ".join(failures))
+        _print_aggregate(result, sys.stdout)
     return 0 if not failures else 1
 
 
@@ -702,8 +701,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="serve the match live to Foxglove on this port")
     parser.add_argument("--matches", type=int, default=1, help="matches, seeds SEED..")
     parser.add_argument("--jobs", type=int, default=1, help="matches played at once")
-    parser.add_argument("--domain-id", default="90",
-                        help="ROS domain id (with --jobs: the first, or one per job: 80,81)")
+    parser.add_argument("--domain-id", default=os.environ.get("ROS_DOMAIN_ID") or "0",
+                        help="ROS domain id, default $ROS_DOMAIN_ID or 0 (with --jobs: the "
+                        "first of consecutive ids, or one per job: 80,81)")
     parser.add_argument("--timeout", type=float, default=None,
                         help="wall seconds at most per match, a guard against a hang "
                         "(default: 30 x its length + 300)")

@@ -1,5 +1,6 @@
-"""omni-match's progress line (a terminal gets one updating line, a pipe plain lines) and its
---domain-id rule for parallel matches."""
+"""omni-match's progress line (a terminal gets one updating line, a pipe plain lines), its
+--domain-id rule for parallel matches, how --matches reads a finished match process and how
+it prints the wins, draws and losses."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import io
 
 import pytest
 
-from omni_bringup.match import Progress, _domains
+from omni_bringup.match import Progress, _domains, _outcome, _print_aggregate
+from omni_bringup.match_stats import aggregate
 
 
 class Terminal(io.StringIO):
@@ -45,3 +47,37 @@ def test_domain_ids_for_parallel_matches():
             _domains(bad, jobs)
     with pytest.raises(ValueError, match="need 3 distinct"):
         _domains("80,81", 3)
+
+
+def test_the_outcome_of_a_match_process_of_matches_and_jobs():
+    log = io.StringIO("pybullet build time ...\nmatch failed: sim refused its configuration\n")
+    summary = '{"score": {"cyan": 2, "magenta": 1}, "sim_seconds": 60.0, "timed_out": false}'
+    game, why = _outcome(0, summary, log)
+    assert game is not None and game["score"] == {"cyan": 2, "magenta": 1} and why == ""
+    game, why = _outcome(1, summary.replace("60.0", "12.5"), log)  # summary printed, exit 1
+    assert game is None and why == "timed out at 12.5 s of sim time"
+    game, why = _outcome(2, "", log)
+    assert game is None
+    assert why == ("exit code 2: pybullet build time ... | match failed: sim refused its "
+                   "configuration")
+
+
+def test_the_plain_text_result_of_matches_names_wins_draws_losses_and_intervals():
+    scores = [{"cyan": 2, "magenta": 1}, {"cyan": 0, "magenta": 0}, {"cyan": 0, "magenta": 3}]
+    result = aggregate(scores) | {
+        "games": [{"seed": s, **g} for s, g in zip((4, 5, 6), scores, strict=True)],
+        "failed": ["seed 7: exit code 2: boom"], "cyan": "full", "opponent": "baseline"}
+    out = io.StringIO()
+    _print_aggregate(result, out)
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "3 matches, cyan (full) vs magenta (baseline): 1 won, 1 drawn, 1 lost"
+    assert lines[1].startswith("cyan win rate 0.33 (Wilson 95 %: 0.06 .. 0.79); mean goal "
+                               "difference -0.67 (t 95 %: ")
+    assert lines[2:5] == ["  seed 4: cyan 2 : 1 magenta", "  seed 5: cyan 0 : 0 magenta",
+                          "  seed 6: cyan 0 : 3 magenta"]
+    assert lines[5] == "1 failed: seed 7: exit code 2: boom"
+    one = aggregate(scores[:1]) | {"games": [], "failed": [], "cyan": "full",
+                                   "opponent": "full"}
+    out = io.StringIO()
+    _print_aggregate(one, out)
+    assert "(t 95 %: needs 2 matches)" in out.getvalue()

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import cv2
 import pytest
+from mcap.reader import make_reader
 
 from omni_runtime.testing import domain_for_test
 
@@ -60,3 +61,43 @@ def test_a_short_match_prints_its_json_summary_and_writes_the_report(tmp_path):
     assert image.shape == (800, 1600, 3)
     assert image.std() > 10.0  # a drawing, not a blank page
     assert Path(game["report"]) == tmp_path / "match-3.png"
+    # the recording: the referee's and the ground truth's channels, no raw images by default
+    assert Path(game["record"]) == tmp_path / "match-3.mcap"
+    with open(game["record"], "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        topics = {c.id: c.topic for c in summary.channels.values()}
+        counts = {topics[i]: n for i, n in summary.statistics.channel_message_counts.items()}
+        metadata = {k: v for m in reader.iter_metadata() for k, v in m.metadata.items()}
+    assert {"/sim/ground_truth", "/referee/state", "/referee/command"} <= set(counts)
+    assert counts["/sim/ground_truth"] >= 100 * 3  # 100 Hz ticks for 4 s, a few lost at start
+    assert counts["/referee/command"] == len(game["referee"])
+    assert not [t for t in counts if t.endswith("/image")]
+    assert {"/cyan/r1/joint_states", "/magenta/role_assignment"} <= set(counts)
+    assert metadata.get("seed") == "3" and metadata.get("magenta") == "baseline"
+
+
+@pytest.mark.timeout(620)
+def test_two_matches_in_parallel_report_cyans_wins_draws_and_losses(tmp_path):
+    domains = [domain_for_test(), domain_for_test()]
+    assert domains[0] != domains[1]
+    proc = omni_match("--matches", "2", "--jobs", "2", "--duration", "2", "--seed", "5",
+                      "--grouping", "single", "--no-record", "--json", "--out", str(tmp_path),
+                      "--domain-id", ",".join(map(str, domains)), "--timeout", "560")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout)  # nothing but the JSON on stdout
+    assert result["failed"] == []
+    assert result["matches"] == 2
+    assert [g["seed"] for g in result["games"]] == [5, 6]
+    diffs = [g["cyan"] - g["magenta"] for g in result["games"]]
+    assert result["cyan_wins"] == sum(d > 0 for d in diffs)
+    assert result["draws"] == sum(d == 0 for d in diffs)
+    assert result["cyan_wins"] + result["draws"] + result["cyan_losses"] == 2
+    low, high = result["cyan_win_rate_ci95"]
+    assert 0.0 <= low <= result["cyan_win_rate"] <= high <= 1.0
+    assert result["mean_goal_difference"] == pytest.approx(sum(diffs) / 2)
+    # each match wrote its own report, and no recording
+    for seed in (5, 6):
+        assert cv2.imread(str(tmp_path / f"match-{seed}.png")) is not None
+        assert not (tmp_path / f"match-{seed}.mcap").exists()
