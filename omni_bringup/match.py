@@ -1,6 +1,6 @@
 """``omni-match`` (``make match``): a refereed 4v4 match, its summary, PNG report and MCAP file.
 
-By default a 60 s (sim time) 4v4 match, headless, in lockstep: the pybullet simulator with eight
+By default a 45 s (sim time) 4v4 match, headless, in lockstep: the pybullet simulator with eight
 omni-cameras and the referee; for every robot, in its own process, vision, odometry,
 localization, control, kicker and Role Engine; for each team its world model and AI Core, both
 teams on the full role table (``--magenta baseline``, or ``--opponent baseline``, for the
@@ -28,8 +28,8 @@ the chapter's. Two plants:
 * ``model``: the dynamics model (eq. 15) with the chapter's noise model on a perfect pose
   (Fig. 6, eq. 42-43): odometry and control only.
 
-    omni-match [--seed 1] [--duration 60] [--magenta baseline] [--json] [--foxglove 8765]
-    omni-match --matches 10 --jobs 2 [--duration 60]
+    omni-match [--seed 1] [--duration 45] [--magenta baseline] [--json] [--foxglove 8765]
+    omni-match --matches 10 --jobs 2 [--duration 45]
     omni-match --section8 [--plant sim|model] [--grouping per-robot]
 """
 
@@ -40,6 +40,7 @@ import json
 import math
 import os
 import re
+import signal
 import sys
 import time
 from array import array
@@ -234,6 +235,9 @@ def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wa
 
 
 TABLES = ("full", "conservative", "baseline")
+# sim s: at the full stack's ~0.3x real time on 2 cores, `make match` ends within 4 minutes
+DEFAULT_DURATION = 45.0
+INTERRUPTED = 128 + 2  # the exit code of a match stopped by SIGINT / SIGTERM (its summary printed)
 MODES = ("lockstep", "realtime")
 
 
@@ -407,7 +411,8 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     minute (chapter 6, Fig. 14b), the statistics of :func:`omni_bringup.match_stats.summarize`,
     wall seconds (``startup_seconds`` of them before the first tick), the real-time factor (sim
     time over the wall time from the first tick), the CPU seconds of every process of the match
-    (startup included) and ``timed_out`` when ``timeout`` wall seconds ended it early.
+    (startup included), ``timed_out`` when ``timeout`` wall seconds ended it early and
+    ``interrupted`` when a KeyboardInterrupt (Ctrl-C) did.
 
     ``record``: MCAP file of ``topics`` (all when empty; the raw images only with
     ``record_images``); ``report``: PNG file; ``foxglove``: port of a live Foxglove server.
@@ -486,15 +491,19 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     def playing() -> float:
         return time.monotonic() - first_tick if first_tick is not None else 0.0
 
+    interrupted = False  # Ctrl-C (or SIGTERM, see main): the summary of what was played
     try:
-        while (seen.sim_time() < duration and not ended() and supervisor.failed is None
-               and time.monotonic() - wall0 < timeout):
-            executor.spin_once(timeout_sec=0.05)
-            supervisor.poll()
-            if first_tick is None and seen.rows:
-                first_tick = time.monotonic()
-            if bar is not None and seen.states:
-                bar.update(seen.sim_time(), playing(), seen.score())
+        try:
+            while (seen.sim_time() < duration and not ended() and supervisor.failed is None
+                   and time.monotonic() - wall0 < timeout):
+                executor.spin_once(timeout_sec=0.05)
+                supervisor.poll()
+                if first_tick is None and seen.rows:
+                    first_tick = time.monotonic()
+                if bar is not None and seen.states:
+                    bar.update(seen.sim_time(), playing(), seen.score())
+        except KeyboardInterrupt:
+            interrupted = True
         if bar is not None and seen.states:
             bar.update(seen.sim_time(), playing(), seen.score(), force=True)
     finally:
@@ -507,8 +516,8 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
             bridge.close()
     wall, played = time.monotonic() - wall0, playing()
     cpu = cpu_now() - cpu0  # every process of the match, the runner included
-    timed_out = not ended() and seen.sim_time() < duration
-    if supervisor.failed:
+    timed_out = not interrupted and not ended() and seen.sim_time() < duration
+    if supervisor.failed and not interrupted:  # on a terminal, Ctrl-C stops the nodes too
         raise RuntimeError(supervisor.failed)
     if not seen.states or not seen.rows:
         raise RuntimeError("no referee state or ground truth arrived: the simulator did not run")
@@ -521,6 +530,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     summary: dict[str, Any] = {
         "sim_seconds": sim, "wall_seconds": wall, "startup_seconds": wall - played,
         "real_time_factor": sim / played if played > 0 else 0.0, "timed_out": timed_out,
+        "interrupted": interrupted,
         "cpu_seconds": cpu, "cpu_seconds_per_sim_second": cpu / sim if sim > 0 else None,
         "score": score, "seed": seed, "cyan": cyan, "opponent": opponent,
         "grouping": grouping, "mode": mode, "heads": heads,
@@ -584,8 +594,9 @@ def _outcome(code: int, out: str, log: Any) -> tuple[dict[str, Any] | None, str]
     """A finished match process: its summary, or why there is none."""
     if code == 0:
         return json.loads(out), ""
-    if code == 1 and out.strip():  # it printed its summary: a match the timeout stopped
-        return None, f"timed out at {json.loads(out)['sim_seconds']:.1f} s of sim time"
+    if code in (1, INTERRUPTED) and out.strip():  # a summary: the timeout or a signal stopped it
+        how = "timed out" if code == 1 else "interrupted"
+        return None, f"{how} at {json.loads(out)['sim_seconds']:.1f} s of sim time"
     log.seek(0)
     return None, f"exit code {code}: " + " | ".join(log.read().strip().splitlines()[-5:])
 
@@ -622,40 +633,51 @@ def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[in
     failures: list[str] = []
     wall0 = time.monotonic()
     pending = list(seeds)
+    interrupted = False
     while pending or running:
-        while pending and free:
-            seed, domain = pending.pop(0), free.pop(0)
-            # files, not pipes, so that a long summary never blocks the child (closed below)
-            out = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
-            log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
-            cmd = [sys.executable, "-m", "omni_bringup.match", *child_args, "--json",
-                   "--seed", str(seed), "--domain-id", str(domain)]
-            cmd += ["--no-record"] if args.no_record else [
-                "--record", os.path.join(args.out, f"match-{seed}.mcap")]
-            cmd += ["--report", os.path.join(args.out, f"match-{seed}.png")]
-            running[seed] = (subprocess.Popen(cmd, stdout=out, stderr=log, text=True), domain,
-                             out, log)
-        time.sleep(0.2)
-        for seed, (proc, domain, out, log) in list(running.items()):
-            if proc.poll() is None:
-                continue
-            del running[seed]
-            free.append(domain)
-            out.seek(0)
-            game, failure = _outcome(proc.returncode, out.read(), log)
-            if game is not None:
-                games[seed] = game
-                print(f"  seed {seed}: cyan {game['score']['cyan']} : "
-                      f"{game['score']['magenta']} magenta ({len(games)}/{len(seeds)} done, "
-                      f"{time.monotonic() - wall0:.0f} s)", file=sys.stderr, flush=True)
-            else:
-                failures.append(f"seed {seed}: {failure}")
-                print(f"  {failures[-1]}", file=sys.stderr, flush=True)
-            out.close()
-            log.close()
+        try:
+            while pending and free:
+                seed, domain = pending.pop(0), free.pop(0)
+                # files, not pipes, so that a long summary never blocks the child (closed below)
+                out = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
+                log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
+                cmd = [sys.executable, "-m", "omni_bringup.match", *child_args, "--json",
+                       "--seed", str(seed), "--domain-id", str(domain)]
+                cmd += ["--no-record"] if args.no_record else [
+                    "--record", os.path.join(args.out, f"match-{seed}.mcap")]
+                cmd += ["--report", os.path.join(args.out, f"match-{seed}.png")]
+                # a session of its own: a Ctrl-C reaches it once, from here (below)
+                running[seed] = (subprocess.Popen(cmd, stdout=out, stderr=log, text=True,
+                                                  start_new_session=True), domain, out, log)
+            time.sleep(0.2)
+            for seed, (proc, domain, out, log) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                del running[seed]
+                free.append(domain)
+                out.seek(0)
+                game, failure = _outcome(proc.returncode, out.read(), log)
+                if game is not None:
+                    games[seed] = game
+                    print(f"  seed {seed}: cyan {game['score']['cyan']} : "
+                          f"{game['score']['magenta']} magenta ({len(games)}/{len(seeds)} done, "
+                          f"{time.monotonic() - wall0:.0f} s)", file=sys.stderr, flush=True)
+                else:
+                    failures.append(f"seed {seed}: {failure}")
+                    print(f"  {failures[-1]}", file=sys.stderr, flush=True)
+                out.close()
+                log.close()
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: each match under way sums up and ends
+            pending.clear()
+            if not interrupted:
+                print("interrupted: stopping the matches under way", file=sys.stderr, flush=True)
+                for proc, *_ in running.values():
+                    proc.send_signal(signal.SIGINT)
+            interrupted = True
     if not games:
-        print("every match failed", file=sys.stderr)
-        return 1
+        print("interrupted before any match ended" if interrupted else "every match failed",
+              file=sys.stderr)
+        return INTERRUPTED if interrupted else 1
     result = aggregate([games[s]["score"] for s in seeds if s in games])
     result |= {"games": [{"seed": s, **games[s]["score"]} for s in seeds if s in games],
                "failed": failures, "cyan": args.cyan, "opponent": args.magenta,
@@ -666,7 +688,11 @@ def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[in
         print(json.dumps(result, indent=2))
     else:
         _print_aggregate(result, sys.stdout)
-    return 0 if not failures else 1
+    return INTERRUPTED if interrupted else 0 if not failures else 1
+
+
+def _interrupt(_signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -675,7 +701,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--section8", action="store_true",
                         help="instead of the game: the chapter's section 8 experiments")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--duration", type=float, default=60.0, help="match length, sim s")
+    parser.add_argument("--duration", type=float, default=DEFAULT_DURATION,
+                        help="match length, sim s")
     parser.add_argument("--full-length", action="store_true",
                         help="two halves of the referee's half length and the break")
     parser.add_argument("--cyan", default="full", choices=TABLES, help="cyan's role table")
@@ -713,6 +740,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--sim-seconds", type=float, default=30.0,
                         help="--section8: sim seconds at most")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _interrupt)  # a SIGTERM ends the match as Ctrl-C does
     try:
         domains = _domains(args.domain_id, max(1, args.jobs))
     except ValueError as err:
@@ -763,6 +791,9 @@ def _play_one(args: argparse.Namespace, domain_id: int) -> int:
     except (RuntimeError, ValueError, OSError, ImportError) as err:
         print(f"match failed: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # before the match was on: nothing to sum up
+        print("interrupted", file=sys.stderr)
+        return INTERRUPTED
     finally:
         if stdout is not None:
             os.dup2(stdout, 1)
@@ -770,11 +801,13 @@ def _play_one(args: argparse.Namespace, domain_id: int) -> int:
     if game["timed_out"]:
         print(f"warning: stopped by the wall-clock timeout ({timeout:.0f} s) at "
               f"{game['sim_seconds']:.1f} s of sim time", file=sys.stderr)
+    if game["interrupted"]:
+        print(f"interrupted at {game['sim_seconds']:.1f} s of sim time", file=sys.stderr)
     if args.json:
         print(json.dumps(game, indent=2))
     else:
         _print_summary(game, sys.stdout)
-    return 1 if game["timed_out"] else 0
+    return INTERRUPTED if game["interrupted"] else 1 if game["timed_out"] else 0
 
 
 def _section8(args: argparse.Namespace, domain_id: int) -> int:

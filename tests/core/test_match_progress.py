@@ -56,6 +56,8 @@ def test_the_outcome_of_a_match_process_of_matches_and_jobs():
     assert game is not None and game["score"] == {"cyan": 2, "magenta": 1} and why == ""
     game, why = _outcome(1, summary.replace("60.0", "12.5"), log)  # summary printed, exit 1
     assert game is None and why == "timed out at 12.5 s of sim time"
+    game, why = _outcome(130, summary.replace("60.0", "7.0"), log)  # Ctrl-C: summary, exit 130
+    assert game is None and why == "interrupted at 7.0 s of sim time"
     game, why = _outcome(2, "", log)
     assert game is None
     assert why == ("exit code 2: pybullet build time ... | match failed: sim refused its "

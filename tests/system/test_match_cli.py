@@ -1,10 +1,13 @@
 """``omni-match`` as a user runs it: a short seeded 4v4 match of both teams' whole stacks, the
-JSON summary on stdout, the PNG report and the MCAP recording on disk."""
+JSON summary on stdout, the PNG report and the MCAP recording on disk; --matches with its wins,
+draws and losses; Ctrl-C."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -21,12 +24,18 @@ ROOT = Path(__file__).resolve().parents[2]
 ROBOTS = [f"{team}/r{i}" for team in ("cyan", "magenta") for i in range(1, 5)]
 
 
-def omni_match(*args: str, timeout: float = 600.0) -> subprocess.CompletedProcess[str]:
+def command(*args: str) -> list[str]:
     exe = Path(sys.executable).with_name("omni-match")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "omni_bringup.match"]
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=timeout,
-                          env=env, cwd=ROOT)
+    return [*cmd, *args]
+
+
+ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+def omni_match(*args: str, timeout: float = 600.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(command(*args), capture_output=True, text=True, timeout=timeout,
+                          env=ENV, cwd=ROOT)
 
 
 @pytest.mark.timeout(620)  # ~35 s on a quiet 2-core machine; a loaded one is 10x slower
@@ -101,3 +110,40 @@ def test_two_matches_in_parallel_report_cyans_wins_draws_and_losses(tmp_path):
     for seed in (5, 6):
         assert cv2.imread(str(tmp_path / f"match-{seed}.png")) is not None
         assert not (tmp_path / f"match-{seed}.mcap").exists()
+
+
+@pytest.mark.timeout(620)
+def test_ctrl_c_ends_a_match_with_the_summary_of_what_was_played(tmp_path):
+    # its own session, as a terminal's foreground job: Ctrl-C reaches the runner and its nodes
+    proc = subprocess.Popen(command("--duration", "600", "--seed", "4", "--json", "--out",
+                                    str(tmp_path), "--domain-id", str(domain_for_test()),
+                                    "--timeout", "560"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
+                            start_new_session=True)
+    try:
+        assert proc.stderr is not None
+        seen = []
+        for line in proc.stderr:  # the progress line: one every 10 s into a pipe
+            seen.append(line)
+            m = re.search(r"\]\s+([\d.]+)/600 s \|", line)
+            if m and float(m.group(1)) >= 1.0:
+                break
+        else:
+            pytest.fail("the match ended before 1 s of sim time: " + "".join(seen[-20:]))
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err[-3000:]
+    assert "interrupted at" in err
+    game = json.loads(out)
+    assert game["interrupted"] and not game["timed_out"]
+    assert 1.0 <= game["sim_seconds"] < 600.0
+    assert set(game["distance_m"]) == set(ROBOTS)
+    assert cv2.imread(game["report"]) is not None
+    with open(game["record"], "rb") as f:  # the recorder finished its file on the signal
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count > 0
