@@ -90,7 +90,7 @@ def write_report(path: str | Path, track: Track, stats: MatchStats, score: Mappi
         for j, who in enumerate(("ball", *track.robots)):
             xy = _broken(paths[:, j], t)
             if who == "ball":
-                ax.plot(xy[:, 0], xy[:, 1], color="orange", lw=0.8, alpha=0.8, zorder=2,
+                ax.plot(xy[:, 0], xy[:, 1], color="orange", lw=1.4, alpha=0.9, zorder=2,
                         label="ball")
                 continue
             ax.plot(xy[:, 0], xy[:, 1], color=_colour(who), lw=1.0, alpha=0.85, zorder=3,
@@ -106,10 +106,10 @@ def write_report(path: str | Path, track: Track, stats: MatchStats, score: Mappi
 
     tl = fig.add_subplot(grid[0, 1])
     end = stats.sim_seconds + (float(track.t[0]) if len(track.t) else 0.0)
-    for team in TEAMS:
-        times = [g.t for g in stats.goals if g.team == team]
+    for team, style, width in zip(TEAMS, ("-", "--"), (3.0, 2.0), strict=True):
+        times = [g.t for g in stats.goals if g.team == team]  # dashed over solid: a tie shows
         tl.step([0.0, *times, end], [*range(len(times) + 1), len(times)], where="post",
-                color=COLOURS[team][0], lw=2, label=f"{team} {score.get(team, 0)}")
+                color=COLOURS[team][0], lw=width, ls=style, label=f"{team} {score.get(team, 0)}")
     tl.set_xlim(0.0, max(end, 1.0))
     tl.set_ylim(-0.2, max(1, *(score.get(t, 0) for t in TEAMS)) + 0.5)
     tl.set_xlabel("sim time, s")
