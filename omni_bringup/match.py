@@ -691,16 +691,26 @@ def _play_many(args: argparse.Namespace, child_args: list[str], domains: list[in
     return INTERRUPTED if interrupted else 0 if not failures else 1
 
 
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Names a default only where the help does not, and only one worth naming."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, "", argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
 def _interrupt(_signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="omni-match", description=(__doc__ or "").split(
-        "\n")[0].replace("``", ""), formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        "\n")[0].replace("``", ""), formatter_class=_Help)
     parser.add_argument("--section8", action="store_true",
                         help="instead of the game: the chapter's section 8 experiments")
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=1, help="the simulator's seed")
     parser.add_argument("--duration", type=float, default=DEFAULT_DURATION,
                         help="match length, sim s")
     parser.add_argument("--full-length", action="store_true",
@@ -709,10 +719,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--magenta", "--opponent", dest="magenta", default="full",
                         choices=TABLES, help="magenta's role table")
     parser.add_argument("--grouping", default="per-robot",
-                        choices=("per-robot", "per-node", "single"))
+                        choices=("per-robot", "per-node", "single"),
+                        help="processes: one per robot, one per node, or one for all")
     parser.add_argument("--mode", default="lockstep", choices=MODES,
-                        help="lockstep (repeatable) or realtime (paced by the wall clock)")
-    parser.add_argument("--out", default="out", help="folder of the default record and report")
+                        help="lockstep (each tick waits, up to 2 wall s, for every robot's "
+                        "command) or realtime (paced by the wall clock)")
+    parser.add_argument("--out", default="out",
+                        help="folder of the record and report when not named (default: out)")
     parser.add_argument("--record", metavar="FILE.mcap",
                         help="MCAP file (default: OUT/match-SEED.mcap)")
     parser.add_argument("--no-record", action="store_true", help="record nothing")
