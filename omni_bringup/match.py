@@ -314,6 +314,7 @@ class Observer:
         #: ground truth rows (t, ball x, y, vx, vy, then x, y, theta per robot), flat: a
         #: full-length match is 126 000 of them
         self.rows = array("d")
+        self._truth_time = 0.0
         self.states: list[Any] = []
         self.commands: list[Any] = []
         self.kicks: list[Any] = []
@@ -340,7 +341,10 @@ class Observer:
                                      lambda m, t=team: self._on_role(t, m), qos.STATE)
 
     def sim_time(self) -> float:
-        return self._stamp(self.states[-1].header.stamp) if self.states else 0.0
+        """The latest sim time seen: the ground truth's (every tick), or the referee state's
+        (once a sim second, and at each command)."""
+        state = self._stamp(self.states[-1].header.stamp) if self.states else 0.0
+        return max(self._truth_time, state)
 
     def score(self) -> tuple[int, int]:
         st = self.states[-1] if self.states else None
@@ -350,7 +354,9 @@ class Observer:
         by_key = {f"{r.team}/{r.robot}": r for r in msg.robots}
         if any(k not in by_key for k in self.keys):
             return  # not this match's robots
-        self.rows.extend((self._stamp(msg.header.stamp), msg.ball_position.x,
+        t = self._stamp(msg.header.stamp)
+        self._truth_time = max(self._truth_time, t)
+        self.rows.extend((t, msg.ball_position.x,
                           msg.ball_position.y, msg.ball_velocity.x, msg.ball_velocity.y))
         for k in self.keys:
             r = by_key[k]
