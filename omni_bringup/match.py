@@ -759,7 +759,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--sim-seconds", type=float, default=30.0,
                         help="--section8: sim seconds at most")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _interrupt)  # a SIGTERM ends the match as Ctrl-C does
     try:
         domains = _domains(args.domain_id, max(1, args.jobs))
     except ValueError as err:
@@ -768,14 +767,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--matches and --jobs must be at least 1")
     if not args.duration > 0 or not math.isfinite(args.duration):
         parser.error("--duration must be a positive number of sim seconds")
+    if args.timeout is not None and not (args.timeout > 0 and math.isfinite(args.timeout)):
+        parser.error("--timeout must be a positive number of wall seconds")
+    topics = [t.strip() for t in args.topics.split(",") if t.strip()]
+    if not all(t.startswith("/") for t in topics):
+        parser.error(f"--topics {args.topics!r}: absolute topic names, e.g. "
+                     "/sim/ground_truth,/referee/state")
     if args.foxglove is not None and not 0 < args.foxglove < 65536:
         parser.error("--foxglove must be a port in 1..65535")
+    if args.matches > 1 and (args.record or args.report or args.foxglove is not None):
+        parser.error("--record, --report and --foxglove name one match's files or port; "
+                     "with --matches every match writes OUT/match-SEED.mcap and .png")
+    signal.signal(signal.SIGTERM, _interrupt)  # a SIGTERM ends the match as Ctrl-C does
     if args.section8:
         return _section8(args, domains[0])
     if args.matches > 1:
-        if args.record or args.report or args.foxglove is not None:
-            parser.error("--record, --report and --foxglove name one match's files or port; "
-                         "with --matches every match writes OUT/match-SEED.mcap and .png")
         child = ["--duration", str(args.duration), "--cyan", args.cyan, "--magenta",
                  args.magenta, "--grouping", args.grouping, "--mode", args.mode]
         child += ["--full-length"] * args.full_length + ["--record-images"] * args.record_images
@@ -805,7 +811,7 @@ def _play_one(args: argparse.Namespace, domain_id: int) -> int:
     try:
         game = play(args.grouping, args.seed, domain_id, args.duration, timeout, args.magenta,
                     cyan=args.cyan, mode=args.mode, full=args.full_length, record=record,
-                    topics=[t for t in args.topics.split(",") if t],
+                    topics=[t.strip() for t in args.topics.split(",") if t.strip()],
                     record_images=args.record_images, report=report, foxglove=args.foxglove)
     except (RuntimeError, ValueError, OSError, ImportError) as err:
         print(f"match failed: {err}", file=sys.stderr)

@@ -1,6 +1,6 @@
 """omni-match's progress line (a terminal gets one updating line, a pipe plain lines), its
 --domain-id rule for parallel matches, how --matches reads a finished match process and how
-it prints the wins, draws and losses."""
+it prints the wins, draws and losses; the options it refuses."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import io
 
 import pytest
 
-from omni_bringup.match import Progress, _domains, _outcome, _print_aggregate
+from omni_bringup.match import Progress, _domains, _outcome, _print_aggregate, main
 from omni_bringup.match_stats import aggregate
 
 
@@ -83,3 +83,20 @@ def test_the_plain_text_result_of_matches_names_wins_draws_losses_and_intervals(
     out = io.StringIO()
     _print_aggregate(one, out)
     assert "(t 95 %: needs 2 matches)" in out.getvalue()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--duration", "0"], "--duration must be a positive number"),
+    (["--duration", "inf"], "--duration must be a positive number"),
+    (["--timeout", "nan"], "--timeout must be a positive number"),
+    (["--timeout", "-3"], "--timeout must be a positive number"),
+    (["--topics", "/sim/ground_truth, referee/state"], "absolute topic names"),
+    (["--foxglove", "0"], "--foxglove must be a port"),
+    (["--domain-id", "102"], "ids must be in 0..101"),
+    (["--matches", "2", "--record", "x.mcap"], "name one match's files or port"),
+])
+def test_bad_options_are_refused_before_anything_starts(args, message, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(args)
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
