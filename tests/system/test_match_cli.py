@@ -140,7 +140,8 @@ def test_ctrl_c_ends_a_match_with_the_summary_of_what_was_played(tmp_path):
     assert "interrupted at" in err
     game = json.loads(out)
     assert game["interrupted"] and not game["timed_out"]
-    assert 1.0 <= game["sim_seconds"] < 600.0
+    # the line shows one decimal: 0.95 s reads "1.0"
+    assert float(m.group(1)) - 0.05 <= game["sim_seconds"] < 600.0, (game["sim_seconds"], line)
     assert set(game["distance_m"]) == set(ROBOTS)
     assert cv2.imread(game["report"]) is not None
     with open(game["record"], "rb") as f:  # the recorder finished its file on the signal
