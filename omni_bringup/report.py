@@ -101,7 +101,8 @@ def write_report(path: str | Path, track: Track, stats: MatchStats, score: Mappi
         ax.annotate("", xy=(s.goal_x, s.goal_y), xytext=(s.x, s.y), zorder=5,
                     arrowprops={"arrowstyle": "->", "color": COLOURS[team][0], "lw": 2.0})
         ax.plot(s.x, s.y, "x", color="yellow", ms=8, mew=2, zorder=5)
-    ax.legend(loc="upper left", fontsize=7, ncol=5, framealpha=0.7)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), fontsize=8, ncol=9,
+              frameon=False)  # below the field: over it, it hid the corner play
     ax.set_title(title)
 
     tl = fig.add_subplot(grid[0, 1])
