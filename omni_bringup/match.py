@@ -237,6 +237,10 @@ def _summary(tasks: Sequence[Task], truth: list[Any], done: dict[str, float], wa
 TABLES = ("full", "conservative", "baseline")
 # sim s: at the full stack's ~0.3x real time on 2 cores, `make match` ends within 4 minutes
 DEFAULT_DURATION = 45.0
+# wall s a lockstep tick waits for every robot's command: on a loaded machine (seen: load 20 on
+# 2 cores) a robot's stack took over 2 s for a tick, the tick closed without its command and
+# the game was no longer the same
+LOCKSTEP_TIMEOUT = 10.0
 INTERRUPTED = 128 + 2  # the exit code of a match stopped by SIGINT / SIGTERM (its summary printed)
 MODES = ("lockstep", "realtime")
 
@@ -450,7 +454,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     else:
         sim_params = {"half_length": max(duration, 1.0)}
     specs = [sim_spec(names, [s.pose for s in lineup], seed, markers_rate=0.0,
-                      lockstep_timeout=2.0, mode=mode, **sim_params)]
+                      lockstep_timeout=LOCKSTEP_TIMEOUT, mode=mode, **sim_params)]
     for ns, spec in zip(names, lineup, strict=True):
         specs += robot_stack(ns, spec.pose, play=True, heads=heads)
     specs += team_stack("cyan", ["r1", "r2", "r3", "r4"], table=cyan)
@@ -728,8 +732,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         choices=("per-robot", "per-node", "single"),
                         help="processes: one per robot, one per node, or one for all")
     parser.add_argument("--mode", default="lockstep", choices=MODES,
-                        help="lockstep (each tick waits, up to 2 wall s, for every robot's "
-                        "command) or realtime (paced by the wall clock)")
+                        help=f"lockstep (each tick waits, up to {LOCKSTEP_TIMEOUT:g} wall s, "
+                        "for every robot's command) or realtime (paced by the wall clock)")
     parser.add_argument("--out", default="out",
                         help="folder of the record and report when not named (default: out)")
     parser.add_argument("--record", metavar="FILE.mcap",
