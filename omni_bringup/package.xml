@@ -25,6 +25,9 @@
   <exec_depend>omni_kinematics</exec_depend>
   <exec_depend>sim_bridge</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- omni-match: statistics, report; foxglove-sdk has no rosdep key yet -->
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <!-- recorder and omni-replay (mcap, mcap_ros2 have no rosdep key: pip) -->
   <exec_depend>rosgraph_msgs</exec_depend>
 
