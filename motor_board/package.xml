@@ -7,11 +7,15 @@
   <maintainer email="maintainers@omni-soccer.org">omni-soccer maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- still empty: dependencies implied by its role (motor voltages in, encoders out, serial) -->
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>omni_runtime</exec_depend>
+  <exec_depend>omni_kinematics</exec_depend>
   <exec_depend>omni_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-serial</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -21,6 +21,8 @@
   <!-- node classes loaded at run time by the registry -->
   <exec_depend>omni_kinematics</exec_depend>
   <exec_depend>sim_bridge</exec_depend>
+  <exec_depend>motor_board</exec_depend>
+  <exec_depend>omni_camera</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <export>

@@ -7,10 +7,12 @@ __all__ = ["NODES", "resolve"]
 #: short name -> ``module:Class``
 NODES: dict[str, str] = {
     "ai_core": "ai_core.node:AiCoreNode",
+    "camera": "omni_camera.node:CameraNode",
     "control": "omni_control.node:ControlNode",
     "kicker": "omni_kicker.node:KickerNode",
     "localization": "omni_localization.node:LocalizationNode",
     "model_bridge": "sim_bridge.model_node:ModelBridgeNode",
+    "motor_board": "motor_board.node:MotorBoardNode",
     "odometry": "omni_kinematics.node:OdometryNode",
     "role_engine": "role_engine.node:RoleEngineNode",
     "sim": "sim_bridge.node:SimBridgeNode",

@@ -13,7 +13,8 @@ from typing import Any
 
 from omni_runtime.process import NodeSpec
 
-__all__ = ["CALIBRATED_GAINS", "robot_stack", "sim_spec", "team_stack"]
+__all__ = ["CALIBRATED_GAINS", "board_spec", "camera_spec", "real_robot_stack", "robot_stack",
+           "sim_spec", "team_stack"]
 
 #: What ``omni-calibrate`` finds for the default robot (README, issue 3's note).
 CALIBRATED_GAINS: dict[str, Any] = {
@@ -24,19 +25,22 @@ CALIBRATED_GAINS: dict[str, Any] = {
 
 def robot_stack(ns: str, start: tuple[float, float, float], *, vision: bool = True,
                 control: dict[str, Any] | None = None, play: bool = False,
-                heads: int = 3) -> list[NodeSpec]:
-    """One robot's nodes under ``ns``: [vision, localization,] odometry, control [, kicker,
-    role engine]. Without ``vision`` the pose comes from elsewhere (a bridge's ``pose``)."""
+                heads: int = 3, localize: bool | None = None,
+                localization: dict[str, Any] | None = None) -> list[NodeSpec]:
+    """One robot's nodes under ``ns``: [vision,] [localization,] odometry, control [, kicker,
+    role engine]. ``localize`` defaults to ``vision``: without either the pose comes from
+    elsewhere (a bridge's ``pose``); localization without vision runs on odometry alone."""
     specs = [NodeSpec("omni_kinematics.node:OdometryNode", "odometry", ns,
                       {"publish_tf": False}, group=ns),
              NodeSpec("omni_control.node:ControlNode", "control", ns,
                       {**CALIBRATED_GAINS, **(control or {})}, group=ns)]
     if vision:
+        specs.append(NodeSpec("omni_vision.node:VisionNode", "vision", ns, group=ns))
+    if vision if localize is None else localize:
         x, y, th = start
-        specs += [NodeSpec("omni_vision.node:VisionNode", "vision", ns, group=ns),
-                  NodeSpec("omni_localization.node:LocalizationNode", "localization", ns,
-                           {"initial.x": x, "initial.y": y, "initial.theta": th,
-                            "publish_tf": False}, group=ns)]
+        specs.append(NodeSpec("omni_localization.node:LocalizationNode", "localization", ns,
+                              {"initial.x": x, "initial.y": y, "initial.theta": th,
+                               "publish_tf": False, **(localization or {})}, group=ns))
     if play:
         specs += [NodeSpec("omni_kicker.node:KickerNode", "kicker", ns, {"heads": heads},
                            group=ns),
@@ -64,3 +68,34 @@ def sim_spec(robots: Sequence[str], poses: Sequence[tuple[float, float, float]],
     return NodeSpec("sim_bridge.node:SimBridgeNode", "sim", "", {
         "robots": list(robots), "poses": [float(v) for p in poses for v in p], "seed": seed,
         **params}, group="sim")
+
+
+def board_spec(ns: str, port: str, **params: Any) -> NodeSpec:
+    """The motor-board driver of the real robot ``ns`` on serial ``port``: it stands in for the
+    simulator's per-robot flows, so :func:`robot_stack` runs on it unchanged (its process is
+    the robot's: the driver's serial thread shares the robot's executor)."""
+    return NodeSpec("motor_board.node:MotorBoardNode", "motor_board", ns,
+                    {"port": port, **params}, group=ns)
+
+
+def camera_spec(ns: str, source: str, **params: Any) -> NodeSpec:
+    """The camera of the real robot ``ns`` (a capture device or a video file) feeding its
+    vision node's ``image``."""
+    return NodeSpec("omni_camera.node:CameraNode", "camera", ns, {"source": source, **params},
+                    group=ns)
+
+
+def real_robot_stack(ns: str, port: str, start: tuple[float, float, float], *,
+                     camera: str | None = None, control: dict[str, Any] | None = None,
+                     play: bool = False, board: dict[str, Any] | None = None,
+                     camera_params: dict[str, Any] | None = None) -> list[NodeSpec]:
+    """A real robot: its motor board on ``port`` [and its camera ``camera``] with the same
+    :func:`robot_stack` as in the simulator. Localization keeps no image schedule (there is no
+    lockstep: it fuses each observation when it comes); without a camera it runs on odometry
+    alone from ``start``."""
+    specs = [board_spec(ns, port, **(board or {})),
+             *robot_stack(ns, start, vision=camera is not None, control=control, play=play,
+                          localize=True, localization={"vision_period": 0.0})]
+    if camera is not None:
+        specs.append(camera_spec(ns, camera, **(camera_params or {})))
+    return specs

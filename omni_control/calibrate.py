@@ -11,6 +11,7 @@ calibrated ones.
 
     omni-calibrate                          # on the dynamics model (a model bridge, in-process)
     omni-calibrate --plant topics --namespace /cyan/r1    # on a running robot (sim or board)
+    omni-calibrate --plant board --port /dev/ttyACM0      # a motor board: driver and odometry here
 """
 
 from __future__ import annotations
@@ -132,6 +133,18 @@ def _model_bridge_nodes(context: Context, namespace: str) -> list[Any]:
     return [bridge, odom]
 
 
+def _board_nodes(context: Context, namespace: str, port: str) -> list[Any]:
+    """The motor-board driver on ``port`` and an odometry node for ``namespace``, here."""
+    from motor_board.node import MotorBoardNode
+    from omni_kinematics.node import OdometryNode
+
+    board = MotorBoardNode("motor_board", namespace=namespace, context=context,
+                           parameter_overrides={"port": port})
+    odom = OdometryNode("odometry", namespace=namespace, context=context,
+                        parameter_overrides={"publish_tf": False})
+    return [board, odom]
+
+
 def calibrate(plant: cal.Plant, *, m: float | None, J: float | None, alpha: float | None,
               L: float, u_line: float, u_rot: float, duration: float) -> cal.CalibrationResult:
     """Both experiments, the fit and the gain search."""
@@ -145,8 +158,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_list, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="omni-calibrate",
                                      description=(__doc__ or "").split("\n")[0])
-    parser.add_argument("--plant", choices=("model", "topics"), default="model",
-                        help="model: run the dynamics model here; topics: a running robot")
+    parser.add_argument("--plant", choices=("model", "topics", "board"), default="model",
+                        help="model: run the dynamics model here; topics: a running robot; "
+                        "board: a motor board on --port (driver and odometry run here)")
+    parser.add_argument("--port", default="/dev/ttyACM0", help="the board's serial port")
     parser.add_argument("--namespace", default="/cyan/r1", help="the robot's namespace")
     known = parser.add_mutually_exclusive_group()
     known.add_argument("--m", type=float, help="known mass, kg (default: 20 when nothing known)")
@@ -170,6 +185,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.plant == "model":
             nodes += _model_bridge_nodes(context, args.namespace)
+        elif args.plant == "board":
+            nodes += _board_nodes(context, args.namespace, args.port)
         plant = TopicPlantNode("calibrate", namespace=args.namespace, context=context)
         plant.executor_ref = executor
         nodes.append(plant)

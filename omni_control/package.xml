@@ -14,6 +14,7 @@
   <exec_depend>omni_msgs</exec_depend>
   <!-- omni-calibrate runs on the model bridge -->
   <exec_depend>sim_bridge</exec_depend>
+  <exec_depend>motor_board</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

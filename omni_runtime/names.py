@@ -13,6 +13,7 @@ __all__ = [
     "ROBOTS",
     "TEAMS",
     "base_frame",
+    "base_frame_of",
     "odom_frame",
     "parse_robot_namespace",
     "robot_namespace",
@@ -61,3 +62,11 @@ def odom_frame(team: str, robot: str) -> str:
 def base_frame(team: str, robot: str) -> str:
     _check(team, robot)
     return f"{team}/{robot}/base_link"
+
+
+def base_frame_of(namespace: str) -> str:
+    """``/cyan/r1`` -> ``cyan/r1/base_link``; plain ``base_link`` outside a robot namespace."""
+    try:
+        return base_frame(*parse_robot_namespace(namespace))
+    except ValueError:
+        return "base_link"

@@ -28,7 +28,7 @@ from sensor_msgs.msg import Image
 
 from omni_runtime import qos
 from omni_runtime.field import FieldGeometry
-from omni_runtime.names import base_frame, parse_robot_namespace
+from omni_runtime.names import base_frame_of
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError, section_params, section_values
 from omni_vision.detect import (
@@ -187,13 +187,8 @@ class VisionNode(OmniNode):
             self._detector = detector_from_params(self.params)
         except ValueError as e:
             raise ParameterError(f"{self.get_fully_qualified_name()}: {e}") from None
-        try:
-            team, robot = parse_robot_namespace(self.get_namespace())
-            default_frame = base_frame(team, robot)
-        except ValueError:
-            default_frame = "base_link"
-        self._default_frame = default_frame
-        self._frame = self.params["base_frame"] or default_frame
+        self._default_frame = base_frame_of(self.get_namespace())
+        self._frame = self.params["base_frame"] or self._default_frame
         self._images = 0
         self._seconds = 0.0
         self.add_on_set_parameters_callback(self._check_change)

@@ -35,6 +35,7 @@ PYTHON_PACKAGES = (
     "role_engine",
     "sim_bridge",
     "motor_board",
+    "omni_camera",
     "omni_bringup",
 )
 #: folder -> ROS package name of the interface packages (ament_cmake)
