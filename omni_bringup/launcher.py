@@ -7,6 +7,12 @@ A plan (YAML) lists nodes with their class, name, namespace, parameters and grou
       - {cls: "omni_kinematics.node:OdometryNode", name: odometry, namespace: /cyan/r1,
          group: cyan/r1, parameters: {publish_tf: true}}
 
+Or, without a plan, one real robot (DESIGN.md "Sim and real"): its motor-board driver on a serial
+port, [its camera,] and the same robot stack as in the simulator, in one process::
+
+    omni-launch --board /dev/ttyACM0 --namespace /cyan/r1 [--camera /dev/video0] \
+                [--start X Y THETA] [--play] [--ros-args --params-file robot.yaml]
+
 Groupings (DESIGN.md "Processes"): ``per-robot`` (default) puts each ``group`` in one process,
 ``per-node`` gives every node its own process, ``single`` runs everything in one. The supervisor
 restarts a process that dies (back-off 0.2 s doubling to 2 s; not one that refused its
@@ -17,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import math
 import os
 import signal
 import subprocess
@@ -198,16 +205,45 @@ class Supervisor:
                 proc.wait()
 
 
+def _real_robot(args: argparse.Namespace) -> list[NodeSpec]:
+    """The node specs of ``--board``: :func:`~omni_bringup.stack.real_robot_stack`."""
+    from omni_bringup.stack import real_robot_stack
+    from omni_runtime.names import parse_robot_namespace
+
+    try:
+        parse_robot_namespace(args.namespace)
+    except ValueError as err:
+        raise PlanError(f"--namespace: {err}") from None
+    if not all(math.isfinite(v) for v in args.start):
+        raise PlanError(f"--start {args.start}: three finite numbers are needed")
+    return real_robot_stack(args.namespace, args.board, tuple(args.start), camera=args.camera,
+                            play=args.play)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args_list, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(prog="omni-launch", description=__doc__.split("\n")[0])
-    parser.add_argument("plan", type=Path, help="plan file (YAML), see module docs")
+    parser.add_argument("plan", type=Path, nargs="?", help="plan file (YAML), see module docs")
+    real = parser.add_argument_group("a real robot instead of a plan")
+    real.add_argument("--board", metavar="PORT", help="the robot's motor-board serial port")
+    real.add_argument("--namespace", default="/cyan/r1", help="the robot's namespace")
+    real.add_argument("--camera", metavar="SOURCE",
+                      help="capture device (0, /dev/video0) or video file for its vision")
+    real.add_argument("--start", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                      metavar=("X", "Y", "THETA"), help="start pose, field frame (m, rad)")
+    real.add_argument("--play", action="store_true",
+                      help="also its kicker and Role Engine (it plays its assigned roles)")
     parser.add_argument("--grouping", default="per-robot", choices=GROUPINGS)
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for every process (0-101)")
     parser.add_argument("--no-restart", action="store_true", help="do not restart dead processes")
     args = parser.parse_args(args_list)
     try:
-        specs, plan_args = load_plan(args.plan)
+        if (args.plan is None) == (args.board is None):
+            raise PlanError("give a plan file or --board PORT (a real robot), not both")
+        if args.plan is not None:
+            specs, plan_args = load_plan(args.plan)
+        else:
+            specs, plan_args = _real_robot(args), []
         groups = group_nodes(specs, args.grouping)
     except PlanError as err:
         print(f"omni-launch: {err}", file=sys.stderr)

@@ -1,4 +1,5 @@
-"""The launcher in each grouping: processes restarted after SIGKILL, all gone after SIGINT."""
+"""The launcher in each grouping: processes restarted after SIGKILL, all gone after SIGINT; a
+real robot's stack on its (emulated) motor board with ``--board``."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -16,7 +18,9 @@ import yaml
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from sensor_msgs.msg import JointState
 
+from motor_board.emulator import BoardEmulator, PtyBoard
 from omni_runtime.node import sec_to_stamp
+from omni_runtime.process import EXIT_BAD_CONFIG
 from omni_runtime.testing import RosHarness
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -115,3 +119,39 @@ def _is_zombie(pid: int) -> bool:
     except OSError:
         return True
     return stat[stat.rindex(")") + 2] == "Z"
+
+
+def test_launcher_runs_a_real_robot_stack_on_its_board(ros: RosHarness, tmp_path: Path) -> None:
+    server = PtyBoard(BoardEmulator(), tmp_path / "board")
+    thread = threading.Thread(target=server.serve, daemon=True)
+    thread.start()
+    launcher = subprocess.Popen(
+        [sys.executable, "-m", "omni_bringup.launcher", "--board", str(server.link),
+         "--namespace", NS, "--start", "1.0", "-2.0", "0.5"], env=ros.env(), cwd=ROOT)
+    try:
+        poses = ros.subscribe(PoseWithCovarianceStamped, f"{NS}/pose")
+        poses.wait_count(5, timeout=30.0)
+        # localization on the board's encoders from --start; control answers every pose
+        p = poses.messages[-1].pose.pose.position
+        assert (p.x, p.y) == pytest.approx((1.0, -2.0), abs=1e-3)
+        _wait(lambda: any(flags == 0 for _t, _u, flags in list(server.board.received)), 20.0,
+              "control's commands at the board")
+        launcher.send_signal(signal.SIGINT)
+        assert launcher.wait(timeout=20) == 0
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
+        server.close()
+        thread.join(timeout=2.0)
+
+
+def test_launcher_refuses_a_plan_and_a_board_together(tmp_path: Path) -> None:
+    plan = tmp_path / "plan.yaml"
+    plan.write_text(yaml.safe_dump({"nodes": []}))
+    for args in ([str(plan), "--board", "/dev/null"], [], ["--board", "/dev/null",
+                                                          "--namespace", "/nobody"]):
+        proc = subprocess.run([sys.executable, "-m", "omni_bringup.launcher", *args], cwd=ROOT,
+                              capture_output=True, text=True, timeout=60)
+        assert proc.returncode == EXIT_BAD_CONFIG, (args, proc.stderr)
+        assert "omni-launch:" in proc.stderr

@@ -1,0 +1,78 @@
+"""The robot's node stack on the motor board instead of the simulator: ``omni-board-emulator`` in
+its own process on a pseudo-terminal, the stack of :func:`~omni_bringup.stack.real_robot_stack`
+(driver, odometry, localization on odometry alone, control) drives the chapter's 1 m line in real
+time. Measured on the emulator's own ground truth, it stays within the tolerances the lockstep
+simulator test asserts (tests/system/test_motion_loop.py)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from omni_msgs.msg import MotionGoal, MotionStatus, Waypoint
+
+from omni_bringup.stack import real_robot_stack
+from omni_runtime import qos
+from omni_runtime.process import load_class
+from omni_runtime.testing import RosHarness
+
+ROOT = Path(__file__).resolve().parents[2]
+NS = "/cyan/r1"
+START = (-0.5, 0.0, 0.0)
+
+
+def test_one_metre_line_through_the_driver_against_the_emulator(
+        ros: RosHarness, tmp_path: Path) -> None:
+    link, log = tmp_path / "board", tmp_path / "truth.jsonl"
+    emulator = subprocess.Popen(
+        [sys.executable, "-m", "motor_board.emulator", "--link", str(link), "--pose",
+         *(str(v) for v in START), "--truth-log", str(log)],
+        cwd=ROOT, env=ros.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 20.0
+        while not link.exists():
+            assert emulator.poll() is None, emulator.communicate()[1]
+            assert time.monotonic() < deadline, "the emulator made no port"
+            time.sleep(0.05)
+        nodes = {spec.name: ros.add_node(load_class(spec.cls), spec.name,
+                                         namespace=spec.namespace,
+                                         parameter_overrides=spec.parameters)
+                 for spec in real_robot_stack(NS, str(link), START)}
+        assert set(nodes) == {"motor_board", "odometry", "control", "localization"}
+        status = ros.subscribe(MotionStatus, f"{NS}/motion_status", qos.STATE)
+        goal = ros.publisher(MotionGoal, f"{NS}/motion_goal", qos.LATCHED)
+        ros.wait_for_subscribers(goal)
+        ros.spin_until(lambda: nodes["motor_board"].link.state == "running", timeout=20.0,
+                       what="the board's handshake")
+        goal.publish(MotionGoal(goal_id=1, type=MotionGoal.LINE,
+                                waypoints=[Waypoint(x=0.5, y=0.0)],
+                                heading_mode=MotionGoal.HEADING_HOLD))
+        ros.spin_until(lambda: any(m.status == MotionStatus.REACHED and m.goal_id == 1
+                                   for m in status.messages),
+                       timeout=60.0, what="REACHED on the 1 m line through the driver")
+        ros.spin_for(0.5)
+    finally:
+        emulator.terminate()
+        _out, err = emulator.communicate(timeout=10.0)
+    assert emulator.returncode == 0, err
+    path = [json.loads(line) for line in log.read_text().splitlines()]
+    assert len(path) > 100, "too little ground truth"
+    moving = [r for r in path if r["x"] > START[0] + 0.005]
+    assert moving, "the robot did not move"
+    deviation = max(abs(r["y"]) for r in path)
+    final = math.hypot(path[-1]["x"] - 0.5, path[-1]["y"])
+    heading = max(abs(r["theta"]) for r in path)
+    print(f"\n1 m line through the motor-board driver: max deviation {deviation * 100:.2f} cm, "
+          f"final error {final * 100:.2f} cm, max heading {heading:.4f} rad "
+          f"({len(path)} status periods)")
+    # the lockstep simulator's tolerances (test_motion_loop.py)
+    assert deviation < 0.04, f"max deviation {deviation:.3f} m (chapter: 0.08 m)"
+    assert final < 0.03, f"final error {final:.3f} m (chapter: 0.04 m)"
+    assert heading < 0.05
+    # the board's record: it was driven by commands, never cut by its watchdog during the run
+    assert not any(r["cut"] for r in moving if r["x"] < 0.45)
+    assert all(math.isfinite(u) for r in path for u in r["applied"])
