@@ -29,6 +29,7 @@ import math
 import os
 import select
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -47,7 +48,7 @@ from omni_kinematics.dynamics import OmniDynamics
 from omni_kinematics.geometry import RobotParams
 from omni_kinematics.odometry import passive_wheel_matrix
 
-__all__ = ["BoardConfig", "BoardEmulator", "PtyBoard", "main"]
+__all__ = ["BoardConfig", "BoardEmulator", "PtyBoard", "main", "spawn", "stop"]
 
 _SUBSTEP = 1e-3  # s: encoder integration step (the model's own RK4 bound)
 _TAU = 2.0 * math.pi
@@ -379,6 +380,33 @@ class PtyBoard:
     def close(self) -> None:
         self.stop()
         self.unplug()
+
+
+def spawn(link: Path, *args: str, env: dict[str, str] | None = None,
+          timeout: float = 20.0) -> subprocess.Popen[str]:
+    """``omni-board-emulator --link link *args`` as a child process, once its port is there
+    (for tests and benches; stop it with :func:`stop`). RuntimeError if it makes no port."""
+    proc = subprocess.Popen([sys.executable, "-m", "motor_board.emulator", "--link", str(link),
+                             *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + timeout
+    while not link.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise RuntimeError(f"omni-board-emulator made no port: {proc.communicate()[1]}")
+        time.sleep(0.05)
+    return proc
+
+
+def stop(proc: subprocess.Popen[str], timeout: float = 10.0) -> int:
+    """SIGTERM a :func:`spawn`-ed emulator and wait; its exit code (0: a clean stop)."""
+    proc.terminate()
+    try:
+        proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+    return proc.returncode
 
 
 def _robot_params(path: Path | None) -> RobotParams:

@@ -2,25 +2,24 @@
 its own process on a pseudo-terminal, the stack of :func:`~omni_bringup.stack.real_robot_stack`
 (driver, odometry, localization on odometry alone, control) drives the chapter's 1 m line in real
 time. Measured on the emulator's own ground truth, it stays within the tolerances the lockstep
-simulator test asserts (tests/system/test_motion_loop.py)."""
+simulator test asserts (tests/system/test_motion_loop.py).
+(``omni-calibrate --plant board`` on the emulator is a bench, bench/bench_board.py: in real time
+its fit depends on the machine's load.)"""
 
 from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 from omni_msgs.msg import MotionGoal, MotionStatus, Waypoint
 
+from motor_board.emulator import spawn, stop
 from omni_bringup.stack import real_robot_stack
 from omni_runtime import qos
 from omni_runtime.process import load_class
 from omni_runtime.testing import RosHarness
 
-ROOT = Path(__file__).resolve().parents[2]
 NS = "/cyan/r1"
 START = (-0.5, 0.0, 0.0)
 
@@ -28,16 +27,9 @@ START = (-0.5, 0.0, 0.0)
 def test_one_metre_line_through_the_driver_against_the_emulator(
         ros: RosHarness, tmp_path: Path) -> None:
     link, log = tmp_path / "board", tmp_path / "truth.jsonl"
-    emulator = subprocess.Popen(
-        [sys.executable, "-m", "motor_board.emulator", "--link", str(link), "--pose",
-         *(str(v) for v in START), "--truth-log", str(log)],
-        cwd=ROOT, env=ros.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emulator = spawn(link, "--pose", *(str(v) for v in START), "--truth-log", str(log),
+                     env=ros.env())
     try:
-        deadline = time.monotonic() + 20.0
-        while not link.exists():
-            assert emulator.poll() is None, emulator.communicate()[1]
-            assert time.monotonic() < deadline, "the emulator made no port"
-            time.sleep(0.05)
         nodes = {spec.name: ros.add_node(load_class(spec.cls), spec.name,
                                          namespace=spec.namespace,
                                          parameter_overrides=spec.parameters)
@@ -56,9 +48,7 @@ def test_one_metre_line_through_the_driver_against_the_emulator(
                        timeout=60.0, what="REACHED on the 1 m line through the driver")
         ros.spin_for(0.5)
     finally:
-        emulator.terminate()
-        _out, err = emulator.communicate(timeout=10.0)
-    assert emulator.returncode == 0, err
+        assert stop(emulator) == 0, "the emulator did not stop cleanly"
     path = [json.loads(line) for line in log.read_text().splitlines()]
     assert len(path) > 100, "too little ground truth"
     moving = [r for r in path if r["x"] > START[0] + 0.005]
@@ -76,3 +66,4 @@ def test_one_metre_line_through_the_driver_against_the_emulator(
     # the board's record: it was driven by commands, never cut by its watchdog during the run
     assert not any(r["cut"] for r in moving if r["x"] < 0.45)
     assert all(math.isfinite(u) for r in path for u in r["applied"])
+
