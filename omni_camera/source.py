@@ -3,16 +3,18 @@
 A source is a device index (``"0"``), a device path (``/dev/video0``), a video file, or anything
 else ``cv2.VideoCapture`` opens (an RTSP or GStreamer URL). Frames come out as BGR ``uint8``
 arrays of shape (H, W, 3), resized to ``size`` when one is given. A file can loop.
+:func:`write_video` makes a file a source plays back exactly (recorded or rendered frames).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-__all__ = ["FrameSource"]
+__all__ = ["FrameSource", "write_video"]
 
 
 class FrameSource:
@@ -63,3 +65,27 @@ class FrameSource:
 
     def close(self) -> None:
         self._cap.release()
+
+
+def write_video(path: Path, frames: Sequence[np.ndarray], fps: float = 30.0, *,
+                order: str = "rgb") -> None:
+    """``frames`` ((H, W, 3) uint8, ``order`` "rgb" or "bgr") as a lossless FFV1 video file.
+
+    Lossless because colour segmentation reads goal and ball edges to a pixel: the 4:2:0
+    chroma of MJPG or H.264 moves them by one or two (metres of position through the arcs).
+    ValueError for no frames, frames of different sizes or a file OpenCV cannot write.
+    """
+    if not frames or order not in ("rgb", "bgr"):
+        raise ValueError("write_video needs at least one frame and order 'rgb' or 'bgr'")
+    h, w = frames[0].shape[:2]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"FFV1"), fps, (w, h))
+    if not writer.isOpened():
+        raise ValueError(f"cannot write an FFV1 video to {path} (use .avi or .mkv)")
+    try:
+        for frame in frames:
+            if frame.shape != (h, w, 3) or frame.dtype != np.uint8:
+                raise ValueError(f"frame of shape {frame.shape} {frame.dtype}: ({h}, {w}, 3) "
+                                 "uint8 like the first is needed")
+            writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR) if order == "rgb" else frame)
+    finally:
+        writer.release()

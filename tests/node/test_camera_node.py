@@ -1,5 +1,5 @@
-"""Camera node: a video file written by the test (cv2.VideoWriter, frames rendered by the
-omni-camera renderer) played into the vision node, whose input topic is a parameter; the vision
+"""Camera node: a video file written by the test (omni_camera.source.write_video, frames rendered by
+the omni-camera renderer) played into the vision node, whose input topic is a parameter; the vision
 node reports what the frames show. Sources that cannot be opened and bad sizes are refused."""
 
 from __future__ import annotations
@@ -7,12 +7,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import cv2
 import pytest
 from omni_msgs.msg import GoalObservation, ObjectObservation, VisionObservations
 from sensor_msgs.msg import Image
 
 from omni_camera.node import CameraNode
+from omni_camera.source import write_video
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime import qos
 from omni_runtime.field import FieldGeometry
@@ -36,14 +36,8 @@ def _poses() -> list[tuple[float, float, float]]:
 def _write_video(path: Path) -> tuple[int, int]:
     renderer = OmniCameraRenderer(F, MirrorModel(), noise_std=0.0, seed=1)
     frames = [renderer.render(pose, [], BALL) for pose in _poses()]
-    h, w = frames[0].shape[:2]
-    # MJPG: every OpenCV build writes it; the colour classes survive its compression
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (w, h))
-    assert writer.isOpened(), "OpenCV cannot write an MJPG .avi here"
-    for rgb in frames:
-        writer.write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    writer.release()
-    return w, h
+    write_video(path, frames)
+    return frames[0].shape[1], frames[0].shape[0]
 
 
 def _bearing(pose: tuple[float, float, float], x: float, y: float) -> float:
