@@ -16,7 +16,8 @@ off). Sensor stamps are the board's clock mapped onto the host clock (the smalle
 board offset seen, allowed to drift by 100 ppm), so their spacing is the board's, not the
 jitter of the host's reads.
 
-The link (:class:`~motor_board.link.BoardLink`) is read by a thread; commands go out from the
+The link (:class:`~motor_board.link.BoardLink`) is read by a thread, which also runs the host
+watchdog (so zeros go out even while the executor is stuck); commands go out from the
 executor. Every frame is CRC-checked; rejects are counted by reason and reported on
 ``/diagnostics`` with the board's fault flags, battery and watchdog state: level ERROR while the
 port is gone or the board speaks another protocol version (the driver keeps trying to reconnect
@@ -36,7 +37,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from omni_msgs.msg import KickerCommand, KickerHead, KickerState, MotorVoltages
-from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import BatteryState, JointState
 
 from motor_board import protocol as p
@@ -109,8 +109,6 @@ class MotorBoardNode(OmniNode):
         self.create_subscription(MotorVoltages, "motor_voltages", self._on_voltages,
                                  qos.COMMAND)
         self.create_subscription(KickerCommand, "kicker_command", self._on_kicker, qos.COMMAND)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.01, self._on_watchdog, clock=steady)
         self._running = True
         self._thread = threading.Thread(target=self._read_loop, name=f"{name}-serial",
                                         daemon=True)
@@ -135,9 +133,6 @@ class MotorBoardNode(OmniNode):
             return
         self.link.send_kicker(msg.head, action, float(msg.power))
 
-    def _on_watchdog(self) -> None:
-        self.link.watchdog(time.monotonic())
-
     # -- the serial thread ------------------------------------------------------------------
     def _read_loop(self) -> None:
         while self._running:
@@ -147,6 +142,8 @@ class MotorBoardNode(OmniNode):
             session = self.link.connects
             for status in self.link.read(time.monotonic):
                 self._on_status(status, session)
+            # here, not on an executor timer: zeros go out even while the executor is stuck
+            self.link.watchdog(time.monotonic())
 
     def _stamp(self, board_t: float) -> float:
         """Host-clock stamp of a board time (see module docstring)."""
