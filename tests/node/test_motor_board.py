@@ -16,6 +16,7 @@ import os
 import random
 import select
 import threading
+import time
 import tty
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -134,7 +135,9 @@ def test_host_watchdog_zeroes_after_150_ms_and_nan_is_never_sent(
     driver, volts = _running(ros, board)
     _drive_for(ros, volts, (3.0, -3.0, 1.0), 20)
     _command(volts, (math.nan, 1.0, 1.0))
-    ros.spin_for(0.6)  # commands stop
+    ros.spin_until(lambda: driver.rejections["non-finite voltages (zeros sent)"] == 1,
+                   what="the NaN command")
+    time.sleep(0.6)  # commands stop, and the executor stands still: the zeros come regardless
     got = _received(board)
     last = max(i for i, r in enumerate(got) if r[2] == 0)
     assert got[last][1] == (0.0, 0.0, 0.0), "the NaN command must go out as zeros"
