@@ -129,6 +129,10 @@ class BoardEmulator:
             self.sequence.reset()
             self.sequence.accept(seq)
             self.last_valid = now
+            # a new session starts at rest: a host that greets again (it lost the board's
+            # status) holds zeros, and the motors must not keep its last command meanwhile
+            self.commanded = (0.0, 0.0, 0.0)
+            self._apply()
             return [p.HelloAck(p.PROTOCOL_VERSION, self.config.encoder_counts,
                                self.config.status_rate, self.robot.u_max)]
         if not self.session:
@@ -268,11 +272,18 @@ class PtyBoard:
     """
 
     def __init__(self, board: BoardEmulator, link: Path | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 max_pause: float | None = None) -> None:
         self.board = board
         self.link = link
         self.clock = clock
         self._offset = board.time - clock()  # the board's clock goes on from where it stands
+        self._last_now: float | None = None
+        self.max_pause = max_pause
+        """Longest step of the board's clock between two looks at it, s, or None (see
+        :meth:`now`)."""
+        self.paused = 0.0
+        """Time this process was paused beyond ``max_pause`` and the board's clock with it, s."""
         self.lock = threading.Lock()
         self.deframer = p.Deframer()
         self.master: int | None = None
@@ -285,8 +296,21 @@ class PtyBoard:
         self.plug()
 
     def now(self) -> float:
-        """The board's time: ``clock`` shifted to where the board's clock stood at the start."""
-        return self.clock() + self._offset
+        """The board's time: ``clock`` shifted to where the board's clock stood at the start.
+
+        With ``max_pause``, a pause of this process longer than that (a loaded machine) pauses
+        the board's clock too: a real board does not pause, so the time it could not compute is not
+        emulated as the last command held open-loop (it is counted in :attr:`paused`).
+        """
+        t = self.clock() + self._offset
+        if (self.max_pause is not None and self._last_now is not None
+                and t - self._last_now > self.max_pause):
+            skipped = t - self._last_now - self.max_pause
+            self._offset -= skipped
+            self.paused += skipped
+            t -= skipped
+        self._last_now = t
+        return t
 
     # -- the port ---------------------------------------------------------------------------
     def plug(self) -> str:
@@ -455,12 +479,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="append the true pose as JSON lines (t, x, y, theta, ...) here")
     parser.add_argument("--truth-every", type=int, default=1,
                         help="log every n-th status period")
+    parser.add_argument("--max-pause", type=float, default=0.1,
+                        help="a pause of this process longer than this pauses the board's clock "
+                        "(no open-loop physics on a loaded machine), s; 0: off")
     args = parser.parse_args(argv)
     try:
         if not (1 <= args.rate <= 2000 and 1 <= args.counts <= 2**24
-                and 0.01 <= args.watchdog <= 10.0 and args.truth_every >= 1):
+                and 0.01 <= args.watchdog <= 10.0 and args.truth_every >= 1
+                and 0.0 <= args.max_pause <= 10.0):
             raise ValueError("--rate in [1, 2000], --counts in [1, 2^24], --watchdog in "
-                             "[0.01, 10] s and --truth-every >= 1 are allowed")
+                             "[0.01, 10] s, --truth-every >= 1 and --max-pause in [0, 10] s "
+                             "are allowed")
         if not all(math.isfinite(v) for v in args.pose):
             raise ValueError(f"--pose {args.pose} must be finite")
         config = replace(BoardConfig(), status_rate=args.rate, encoder_counts=args.counts,
@@ -470,7 +499,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError, yaml.YAMLError) as err:
         print(f"omni-board-emulator: {err}", file=sys.stderr)
         return 2
-    server = PtyBoard(board, args.link)
+    server = PtyBoard(board, args.link, max_pause=args.max_pause or None)
     print(f"omni-board-emulator: port {server.path}"
           + (f" (link {args.link})" if args.link else ""), flush=True)
     signal.signal(signal.SIGTERM, lambda *_a: server.stop())
@@ -483,6 +512,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         server.close()
         if log is not None:
             log.close()
+        print(f"omni-board-emulator: stopped; its clock paused with the process for "
+              f"{server.paused:.3f} s", flush=True)
     return 0
 
 

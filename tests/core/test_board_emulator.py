@@ -94,7 +94,7 @@ def test_capacitors_charge_fire_and_stop_charging() -> None:
     assert board.status().kicks == 2
 
 
-def test_frames_before_hello_and_repeated_frames_are_refused() -> None:
+def test_frames_before_hello_and_repeated_frames_are_refused_and_hello_stops_the_motors() -> None:
     board = BoardEmulator()
     board.receive(1, p.Voltages(5.0, 5.0, 5.0), 0.0)
     assert board.rejected["no session (hello first)"] == 1 and board.applied == (0, 0, 0)
@@ -102,6 +102,8 @@ def test_frames_before_hello_and_repeated_frames_are_refused() -> None:
     board.receive(1, p.Voltages(5.0, 5.0, 5.0), 0.1)
     board.receive(1, p.Voltages(9.0, 9.0, 9.0), 0.1)
     assert board.rejected["stale sequence"] == 1 and board.applied == (5.0, 5.0, 5.0)
+    _session(board, 0.2)  # a host greeting again holds zeros: so does the board
+    assert board.applied == (0.0, 0.0, 0.0) and board.status().applied == (0.0, 0.0, 0.0)
 
 
 def test_battery_drains_under_load_and_raises_battery_low() -> None:

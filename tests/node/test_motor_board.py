@@ -111,13 +111,16 @@ def test_the_sim_bridge_flows_over_the_board(ros: RosHarness, board: PtyBoard) -
     assert list(js.name) == ["odo1", "odo2", "odo3"] and js.header.frame_id == "cyan/r1/base_link"
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints.messages]
     assert all(b > a for a, b in itertools.pairwise(stamps))
+    assert all(v > 0.0 for v in js.velocity), "wheel rates of the wrong sign"
     with board.lock:
-        truth_angles = board.board.angles.copy()
-        theta = board.board.truth[2]
-    assert theta > 0.05, "the robot did not turn"
-    # encoder angles as the board counts them (4096 counts a turn), rates with the right sign
-    assert np.allclose(js.position, truth_angles, atol=0.5)
-    assert all(v > 0.0 for v in js.velocity)
+        omega = board.board.truth[5]
+        angles = board.board.angles.copy()
+    assert omega > 0.5, "the robot does not turn counter-clockwise"
+    # the wheels' angles, counter-clockwise positive, as the board counted them: the joint state
+    # is older than the board's angles now (by its way here), never ahead; that they are its
+    # counts exactly is asserted by the corrupted-frames test below
+    assert all(0.0 < p <= a + 2.0 * math.pi / COUNTS for a, p in zip(angles, js.position,
+                                                                     strict=True))
     ros.spin_until(lambda: bool(kicker.messages) and all(
         h.charge > 0.1 for h in kicker.messages[-1].heads), what="capacitors charging")
     cmd = KickerCommand(head=1, action=KickerCommand.HANDLER_ON)

@@ -9,6 +9,7 @@ its fit depends on the machine's load.)"""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from pathlib import Path
@@ -54,9 +55,14 @@ def test_one_metre_line_through_the_driver_against_the_emulator(
                                    for m in status.messages),
                        timeout=60.0, what="REACHED on the 1 m line through the driver")
         ros.spin_for(0.5)
+        link = nodes["motor_board"].diagnostic_values()
     finally:
         assert stop(emulator) == 0, "the emulator did not stop cleanly"
     path = [json.loads(line) for line in log.read_text().splitlines()]
+    # what a failure needs: the driver's link record and the board's view of the run
+    gap = max(b["t"] - a["t"] for a, b in itertools.pairwise(path))
+    record = (f"driver {link}; board: {sum(r['cut'] for r in path)} status periods cut, "
+              f"largest gap between its periods {gap:.3f} s")
     assert len(path) > 100, "too little ground truth"
     moving = [r for r in path if r["x"] > START[0] + 0.005]
     assert moving, "the robot did not move"
@@ -67,9 +73,9 @@ def test_one_metre_line_through_the_driver_against_the_emulator(
           f"final error {final * 100:.2f} cm, max heading {heading:.4f} rad "
           f"({len(path)} status periods)")
     # the lockstep simulator's tolerances (test_motion_loop.py)
-    assert deviation < 0.04, f"max deviation {deviation:.3f} m (chapter: 0.08 m)"
-    assert final < 0.03, f"final error {final:.3f} m (chapter: 0.04 m)"
-    assert heading < 0.05
+    assert deviation < 0.04, f"max deviation {deviation:.3f} m (chapter: 0.08 m); {record}"
+    assert final < 0.03, f"final error {final:.3f} m (chapter: 0.04 m); {record}"
+    assert heading < 0.05, f"max heading {heading:.3f} rad; {record}"
     # the board's record: it was driven by commands, never cut by its watchdog during the run
     assert not any(r["cut"] for r in moving if r["x"] < 0.45)
     assert all(math.isfinite(u) for r in path for u in r["applied"])
