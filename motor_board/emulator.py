@@ -16,7 +16,12 @@ frame every ``1 / rate`` seconds, and can be unplugged and plugged in again (the
 and comes back, as a USB board does).
 
     omni-board-emulator --link /tmp/omni-board [--rate 100] [--pose X Y THETA]
-                        [--params-file robot.yaml] [--truth-log truth.jsonl]
+                        [--params-file robot.yaml] [--truth-log truth.jsonl] [--max-pause 0.1]
+
+On a loaded machine the emulator's process can be paused for longer than a real board's control
+period; with ``--max-pause`` (default 0.1 s) such a pause pauses the board's clock as well
+(:meth:`PtyBoard.now`), so the model never runs for long on a command the host had no chance to
+replace.
 """
 
 from __future__ import annotations
