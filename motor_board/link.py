@@ -73,6 +73,8 @@ class BoardLink:
         self.state = "closed"  # closed | handshake | running | version mismatch
         self.board: p.HelloAck | None = None
         self.error = "not opened yet"
+        self.last_drop = ""
+        """Why the port was last closed (kept after a reconnect, for the diagnostics)."""
         self.connects = 0
         self.disconnects = 0
         self.sent = 0
@@ -123,7 +125,7 @@ class BoardLink:
             port.close()
         self._port = None
         self.disconnects += 1
-        self.state, self.error = "closed", reason
+        self.state, self.error, self.last_drop = "closed", reason, reason
         self.zeroed, self.last_voltages = True, (0.0, 0.0, 0.0)  # nothing resumes by itself
 
     def close(self) -> None:
@@ -137,12 +139,19 @@ class BoardLink:
         if port is None:
             return False
         frame = p.encode(msg, self._tx_seq)
+        self._tx_seq = (self._tx_seq + 1) & 0xFFFF  # a frame cut by a timeout is lost, not reused
         try:
             port.write(frame)
-        except (serial.SerialTimeoutException, serial.SerialException, OSError) as err:
+        except serial.SerialTimeoutException:
+            # Not a dead port: pyserial also raises it after a complete write when this thread
+            # was descheduled past write_timeout (a loaded host), and a board that does not
+            # read is found by the silence check. A partial frame costs only itself (the
+            # board's deframer resynchronises at the next delimiter).
+            self.rejected["write timeouts (port kept)"] += 1
+            return False
+        except (serial.SerialException, OSError) as err:
             self._drop(port, f"write failed: {err}")
             return False
-        self._tx_seq = (self._tx_seq + 1) & 0xFFFF
         self.sent += 1
         return True
 

@@ -238,6 +238,8 @@ class MotorBoardNode(OmniNode):
                    f"{u:.2f}" for u in link.last_voltages)}
         if link.error:
             out["error"] = link.error
+        if link.last_drop:
+            out["last disconnect"] = link.last_drop
         out.update({f"rejected: {k}": str(v) for k, v in link.counters().items()})
         if status is not None:
             out.update({"board time": f"{status.board_time_us * 1e-6:.3f}",

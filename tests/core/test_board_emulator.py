@@ -12,6 +12,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+import serial
 
 from motor_board import protocol as p
 from motor_board.emulator import BoardConfig, BoardEmulator, PtyBoard
@@ -238,3 +239,44 @@ def test_unplug_closes_the_link_and_replug_reconnects(
     link.send_voltages([1.0, 1.0, 1.0], clock())
     _until(lambda: any(u == (1.0, 1.0, 1.0) for _t, u, _f in server.board.received),
            "a command after the replug")
+
+
+class _TimeoutPort:
+    """A port that writes everything and then raises pyserial's write timeout, as pyserial does
+    when the writing thread was descheduled past write_timeout."""
+
+    def __init__(self) -> None:
+        self.rx = bytearray()
+        self.written = bytearray()
+        self.closed = False
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self.rx)
+
+    def reset_input_buffer(self) -> None:
+        pass
+
+    def read(self, n: int) -> bytes:
+        out, self.rx[:] = bytes(self.rx[:n]), self.rx[n:]
+        return out
+
+    def write(self, data: bytes) -> int:
+        self.written += data
+        raise serial.SerialTimeoutException("Write timeout")
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_a_write_timeout_keeps_the_port_and_the_sequence_moves_on() -> None:
+    port = _TimeoutPort()
+    link = BoardLink(LinkConfig(), open_port=lambda _cfg: port)
+    assert link.connect(0.0)  # says hello: the write "times out"
+    port.rx += p.encode(p.HelloAck(p.PROTOCOL_VERSION, 4096, 100, 24.0), 0)
+    assert link.read(lambda: 0.01) == [] and link.state == "running"
+    assert not link.send_voltages([1.0, 2.0, 3.0], 0.02)
+    assert link.connected and not port.closed and link.disconnects == 0
+    assert link.rejected["write timeouts (port kept)"] == 2
+    frames = list(p.Deframer().feed(bytes(port.written)))
+    assert [(seq, type(m).__name__) for seq, m in frames] == [(0, "Hello"), (1, "Voltages")]

@@ -73,6 +73,7 @@ def test_one_metre_line_through_the_driver_against_the_emulator(
           f"final error {final * 100:.2f} cm, max heading {heading:.4f} rad "
           f"({len(path)} status periods)")
     # the lockstep simulator's tolerances (test_motion_loop.py)
+    print(record)
     assert deviation < 0.04, f"max deviation {deviation:.3f} m (chapter: 0.08 m); {record}"
     assert final < 0.03, f"final error {final:.3f} m (chapter: 0.04 m); {record}"
     assert heading < 0.05, f"max heading {heading:.3f} rad; {record}"
