@@ -134,12 +134,17 @@ def _model_bridge_nodes(context: Context, namespace: str) -> list[Any]:
 
 
 def _board_nodes(context: Context, namespace: str, port: str) -> list[Any]:
-    """The motor-board driver on ``port`` and an odometry node for ``namespace``, here."""
+    """The motor-board driver on ``port`` and an odometry node for ``namespace``, here.
+
+    The driver's host watchdog waits 0.45 s, not 150 ms: a step experiment holds one voltage,
+    which a stall of this process (a loaded host) must not cut to zero mid-step; the board's own
+    watchdog (500 ms) still stops the robot if this process dies.
+    """
     from motor_board.node import MotorBoardNode
     from omni_kinematics.node import OdometryNode
 
     board = MotorBoardNode("motor_board", namespace=namespace, context=context,
-                           parameter_overrides={"port": port})
+                           parameter_overrides={"port": port, "watchdog": 0.45})
     odom = OdometryNode("odometry", namespace=namespace, context=context,
                         parameter_overrides={"publish_tf": False})
     return [board, odom]
