@@ -214,7 +214,9 @@ def _play(args: argparse.Namespace) -> int:
                 while not stop.requested:
                     now = time.monotonic() - t0
                     if clock_pub is not None and now >= next_clock:
-                        recorded = start_ns + round(now * args.rate * 1e9)
+                        # never ahead of the message about to be played: a late loop would
+                        # otherwise put the clock past the recording's end (seen: 3 ms)
+                        recorded = min(start_ns + round(now * args.rate * 1e9), m.log_time)
                         clock_pub.publish(Clock(clock=sec_to_stamp(recorded * 1e-9)))
                         next_clock = now + 1.0 / args.clock_rate
                     wait = due - now

@@ -107,7 +107,7 @@ def test_world_model_in_game_state_and_roles_out_latched_for_late_subscribers(
     assert _roles(ra) == {"r1": Role.GOAL_KEEPER, "r2": Role.CENTER_DEFENCE,
                           "r3": Role.SUPPORTER, "r4": Role.ATTACKER}
     attacker = next(e for e in ra.assignments if e.role.id == Role.ATTACKER)
-    assert attacker.parameters.shooting_distance == 2.5
+    assert attacker.parameters.shooting_distance == 4.0  # roles.yaml: MedAttack's Attacker
     keeper = next(e for e in ra.assignments if e.role.id == Role.GOAL_KEEPER)
     assert math.isclose(keeper.parameters.home_x, -6.0 + 0.03 * 12.0)
     assert rig.node.decisions == 1  # models 1, 4, 7, ... decide
