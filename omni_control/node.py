@@ -41,7 +41,7 @@ from omni_kinematics.node import ROBOT_PARAMS, robot_params_from
 from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw
 from omni_runtime.names import FIELD_FRAME
-from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
 from omni_runtime.params import Param
 
 __all__ = ["ControlNode", "goal_from_msg"]
@@ -175,7 +175,7 @@ class ControlNode(OmniNode):
         self._pending: MotionGoal | None = None
         self._goal_id = 0
         self._pose: tuple[float, float, float] | None = None
-        self._last_t: float | None = None
+        self._order = StampOrder()
         self._last_status: tuple[int, int] | None = None
         self._last_status_t = -math.inf
         self._pub = self.create_publisher(MotorVoltages, "motor_voltages", qos.COMMAND)
@@ -223,10 +223,13 @@ class ControlNode(OmniNode):
 
     def _on_pose(self, msg: PoseWithCovarianceStamped) -> None:
         t = stamp_to_sec(msg.header.stamp)
-        if self._last_t is not None and t <= self._last_t:
+        order = self._order.check(t)
+        if order == "stale":
             self.reject("pose stamp not newer than the last")
             return
-        self._last_t = t
+        if order == "jumped":  # the controller's filters and profile start over, same goal
+            self.reject("pose stamps jumped back in time: controller restarted")
+            self.on_parameters_changed([])
         p = msg.pose.pose
         pose = (p.position.x, p.position.y, quaternion_to_yaw(p.orientation))
         if msg.header.frame_id != FIELD_FRAME:

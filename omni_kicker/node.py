@@ -226,8 +226,8 @@ class KickerNode(OmniNode):
         try:
             if msg.ball_head != KickerState.NO_HEAD and msg.ball_head > 2:
                 raise ValueError(f"ball_head {msg.ball_head} is not 0, 1, 2 or NO_HEAD (255)")
-            if not all_finite([h.charge for h in msg.heads]):
-                raise ValueError("non-finite charge")
+            if not all_finite([v for h in msg.heads for v in (h.charge, h.angle)]):
+                raise ValueError("non-finite charge or head angle")
             reading = KickerReading(
                 heads=tuple(HeadReading(charged=bool(h.charged),  # type: ignore[arg-type]
                                         ball_present=bool(h.ball_present),

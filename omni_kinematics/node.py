@@ -23,7 +23,7 @@ from omni_kinematics.odometry import PassiveOdometry
 from omni_runtime import qos
 from omni_runtime.convert import yaw_to_quaternion
 from omni_runtime.names import base_frame, odom_frame, parse_robot_namespace
-from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
 from omni_runtime.params import Param, section_params, section_values
 
 __all__ = ["ROBOT_PARAMS", "OdometryNode", "robot_params_from"]
@@ -77,6 +77,7 @@ class OdometryNode(OmniNode):
         self._odom_frame = p["odom_frame"] or default_odom
         self._base_frame = p["base_frame"] or default_base
         self._last_stamp: float | None = None
+        self._order = StampOrder()
         self._last_pose = (0.0, 0.0, 0.0)
         self._pub = self.create_publisher(Odometry, "odom", qos.SENSOR)
         self._tf = self.create_publisher(TFMessage, "/tf", qos.SENSOR) if p["publish_tf"] else None
@@ -93,12 +94,21 @@ class OdometryNode(OmniNode):
             self.reject("non-finite encoder angle")
             return
         t = stamp_to_sec(msg.header.stamp)
-        if self._last_stamp is not None and t <= self._last_stamp:
+        order = self._order.check(t)
+        if order == "stale":
             self.reject("encoder stamp not newer than the last")
             return
+        if order == "jumped":  # a restarted simulator: the encoders start over too
+            self.reject("encoder stamps jumped back in time: odometry restarted")
+            self._odo = PassiveOdometry(robot_params_from(self.params))
+            self._last_stamp = None
         dt = 0.0 if self._last_stamp is None else t - self._last_stamp
         self._last_stamp = t
-        x, y, theta = self._odo.update(angles)
+        try:
+            x, y, theta = self._odo.update(angles)
+        except ValueError:
+            self.reject("encoder angles jumped further than a wheel can turn between readings")
+            return
         px, py, pth = self._last_pose
         self._last_pose = (x, y, theta)
         out = Odometry()

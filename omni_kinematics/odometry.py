@@ -130,18 +130,29 @@ class PassiveOdometry:
         dx, dy, dth = self._body_displacement(dangles)
         return (dx / dt, dy / dt, dth / dt)
 
+    #: the largest wheel-angle increment between two readings that is taken as motion, rad
+    #: (about 1.5 m of wheel travel at the default 0.03 m wheel: no robot rolls that far
+    #: between two encoder readings); a larger one is an encoder reset or a bad reading
+    MAX_INCREMENT = 50.0
+
     def update(self, angles: Vector3) -> tuple[float, float, float]:
         """Integrate cumulative encoder angles (rad); return the field pose ``(x, y, theta)``.
 
         The first call only latches the angles. Non-finite angles raise ValueError and leave the
-        state unchanged.
+        state unchanged. An increment above :attr:`MAX_INCREMENT` (or one that overflows)
+        latches the new angles without moving and raises ValueError: after one bad reading
+        the next good one is refused the same way, and the one after integrates again.
         """
         _check_angles(angles)
         a0, a1, a2 = (float(v) for v in angles)
         last, self._last = self._last, (a0, a1, a2)
         if last is None:
             return (self._x, self._y, self._theta)
-        dx, dy, dth = self._body_displacement((a0 - last[0], a1 - last[1], a2 - last[2]))
+        d = (a0 - last[0], a1 - last[1], a2 - last[2])
+        if not all(abs(v) <= self.MAX_INCREMENT for v in d):  # NaN from inf - inf too
+            raise ValueError(f"PassiveOdometry: wheel-angle increments {d!r} rad exceed "
+                             f"{self.MAX_INCREMENT} rad: encoders re-latched")
+        dx, dy, dth = self._body_displacement(d)
         h = 0.5 * dth
         chord = math.sin(h) / h if abs(h) > 1e-6 else 1.0 - h * h / 6.0
         c, s = math.cos(self._theta + h), math.sin(self._theta + h)

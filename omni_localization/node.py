@@ -65,7 +65,7 @@ from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw, yaw_to_quaternion
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, odom_frame, parse_robot_namespace
-from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
 from omni_runtime.params import Param, ParameterError, section_params, section_values
 from omni_runtime.schedule import frame_due
 
@@ -204,6 +204,8 @@ class LocalizationNode(OmniNode):
         self._fusion: Fusion | None = None
         self._odom: Pose | None = None
         self._odom_t: float | None = None
+        self._order = StampOrder()
+        self._restart_pose: Pose | None = None  # the estimate when the stamps jumped back
         self._odom_ns: int | None = None
         self._velocity = (0.0, 0.0, 0.0)  # field frame
         self._buffer: list[tuple[int, VisionObservations]] = []  # stamped after the odometry
@@ -291,16 +293,20 @@ class LocalizationNode(OmniNode):
             self.reject("non-finite odometry pose")
             return
         t = stamp_to_sec(msg.header.stamp)
-        if self._odom_t is not None and t <= self._odom_t:
+        order = self._order.check(t)
+        if order == "stale":
             self.reject("odometry stamp not newer than the last")
             return
+        if order == "jumped":  # a restarted simulator or replay: a new filter from here
+            self.reject("odometry stamps jumped back in time: filter restarted")
+            self._restart_filter()
         if self._held is not None:  # the next tick came first (realtime): give up waiting
             self._timeout()
         t_prev, self._odom_t, self._odom_ns = self._odom_t, t, _ns(msg.header.stamp)
         if self._fusion is None or self._odom is None:
             ip = self.params
-            self._fusion = self._make_fusion(
-                (ip["initial.x"], ip["initial.y"], wrap_angle(ip["initial.theta"])))
+            self._fusion = self._make_fusion(self._restart_pose or (
+                ip["initial.x"], ip["initial.y"], wrap_angle(ip["initial.theta"])))
         else:
             self._fusion.predict(odometry_increment(self._odom, pose), t - (t_prev or t))
         self._odom = pose
@@ -318,6 +324,15 @@ class LocalizationNode(OmniNode):
             self._wait_timer.reset()
             return
         self._publish_pose(msg)
+
+    def _restart_filter(self) -> None:
+        """Forget the odometry stream and what waits on it; the filter starts again from its
+        last estimate (or the initial pose) at the next odometry."""
+        if self._fusion is not None:
+            self._restart_pose = self._fusion.pose
+        self._fusion, self._odom, self._odom_t, self._odom_ns = None, None, None, None
+        self._buffer.clear()
+        self._held = None
 
     def _fuse_buffered(self, upto: int) -> bool:
         """Fuse the buffered observations stamped up to ``upto``; True if one is stamped so."""

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from omni_runtime import qos
 from omni_runtime.params import Param, declare_params
 
-__all__ = ["OmniNode", "all_finite", "sec_to_stamp", "stamp_to_sec"]
+__all__ = ["OmniNode", "StampOrder", "all_finite", "sec_to_stamp", "stamp_to_sec"]
 
 
 def all_finite(values: Sequence[float]) -> bool:
@@ -43,6 +43,32 @@ def sec_to_stamp(t: float) -> TimeMsg:
     if nanosec >= 1_000_000_000:
         sec, nanosec = sec + 1, nanosec - 1_000_000_000
     return TimeMsg(sec=int(sec), nanosec=int(nanosec))
+
+
+class StampOrder:
+    """The stamps of one input stream, which must increase.
+
+    :meth:`check` says ``"next"`` for a newer stamp, ``"stale"`` for one not newer than the
+    last (a duplicate, out of order: refuse it), and ``"jumped"`` for one more than ``jump``
+    seconds older than the last: time jumped back (a restarted simulator, a replay started
+    over, or the first genuine stamp after a bogus far-future one). The stream then restarts
+    from that stamp and the caller resets what it integrated; without this, one far-future
+    stamp would lock a node out of its input for good.
+    """
+
+    def __init__(self, jump: float = 1.0) -> None:
+        self.jump = jump
+        self.last: float | None = None
+
+    def check(self, t: float) -> str:
+        last = self.last
+        if last is not None and t <= last:
+            if last - t <= self.jump:
+                return "stale"
+            self.last = t
+            return "jumped"
+        self.last = t
+        return "next"
 
 
 class OmniNode(Node):

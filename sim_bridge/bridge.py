@@ -7,7 +7,8 @@ real"): ``motor_voltages`` in, sensors out. :class:`BridgeNode` owns the tick lo
   robot's voltages stamped ``t_k`` have arrived, then step by one control period. If a robot is
   silent for ``lockstep_timeout`` wall seconds the tick closes anyway and the watchdog of
   :class:`~sim_bridge.lockstep.Lockstep` holds its last voltages, or zeroes them once none came
-  for ``watchdog`` seconds of sim time (reported).
+  for ``watchdog`` seconds of sim time (reported on ``/diagnostics`` at once, key ``zeroed``,
+  and again when the robot answers).
 * **realtime**: step on a wall-clock timer with the newest commands.
 
 Subclasses implement :meth:`advance` (physics for one period) and :meth:`publish_sensors`, and
@@ -81,6 +82,7 @@ class BridgeNode(OmniNode):
         self._realtime = p["mode"] == "realtime"
         self._tick_wall = time.monotonic()
         self._finished = False
+        self._zeroed: set[str] = set()  # robots zeroed as last reported on /diagnostics
         self._started = False
         self._created = time.monotonic()
         self._connected_since: float | None = None
@@ -183,12 +185,15 @@ class BridgeNode(OmniNode):
     def _step(self) -> None:
         if self._finished:
             return
-        before = set(self.lockstep.zeroed())
         voltages = self.lockstep.advance()
-        for ns in set(self.lockstep.zeroed()) - before:
+        zeroed = set(self.lockstep.zeroed())
+        for ns in zeroed - self._zeroed:
             self.get_logger().warning(f"watchdog: no voltages from {ns} for "
                                       f"{self.params['watchdog']:.2f} s of sim time; motors "
                                       "zeroed")
+        if zeroed != self._zeroed:  # reported at once, not at the next second
+            self._zeroed = zeroed
+            self.publish_diagnostics()
         self.advance(voltages, self.lockstep.dt)
         duration = self.params["duration"]
         if duration > 0.0 and self.lockstep.time >= duration - 1e-9:

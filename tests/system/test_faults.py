@@ -1,0 +1,193 @@
+"""Process faults (issue 9): SIGKILL each kind of process of a running lockstep match in turn.
+
+A short lockstep match, one node per process (``per-node`` grouping, built from
+:mod:`omni_bringup.stack` and the launcher's :class:`~omni_bringup.launcher.Supervisor`): the
+pybullet sim with the referee, cyan r1's whole stack (vision, odometry, localization, control,
+kicker, Role Engine), cyan's world model and AI Core, and the recorder. Every few sim seconds
+one process is killed with SIGKILL, each node kind once, the sim last. Checked for each:
+
+* the supervisor restarts it within 2 s of its death;
+* the match goes on: sim time keeps advancing, and the match ends at its duration;
+* when the process was on the control path (odometry, localization, control) the sim's watchdog
+  zeroed r1's voltages while it was down (``/diagnostics`` of ``/sim``, key ``zeroed``);
+* the restarted node works again: its output topic flows from the new process; a restarted
+  world model or AI Core re-publishes its (latched) state from the next reports;
+* the recorder, never killed, lost no message: on every topic of one publisher at a time each
+  publisher's sequence numbers are gapless, and the ground truth has every tick.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import signal
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from mcap.reader import make_reader
+from nav_msgs.msg import Odometry
+from omni_msgs.msg import (
+    GameState,
+    KickerState,
+    LocalWorld,
+    MotorVoltages,
+    RoleAssignment,
+    RoleStatus,
+    TeamWorldModel,
+    VisionObservations,
+)
+from rosgraph_msgs.msg import Clock
+
+from omni_bringup.launcher import Supervisor, group_nodes
+from omni_bringup.recorder import recorder_spec
+from omni_bringup.stack import robot_stack, sim_spec, team_stack
+from omni_runtime import qos
+from omni_runtime.node import stamp_to_sec
+from omni_runtime.testing import RosHarness
+
+NS = "/cyan/r1"
+START = (-2.0, 0.0, 0.0)
+DURATION = 30.0  # sim s
+#: kind -> (process name in per-node grouping, a topic its node publishes, message type,
+#: on the control path)
+KILLS: dict[str, tuple[str, str, Any, bool]] = {
+    "kicker": ("cyan/r1/kicker", f"{NS}/kicker_status", KickerState, False),
+    "role_engine": ("cyan/r1/role_engine", f"{NS}/role_status", RoleStatus, False),
+    "world_model": ("cyan/world_model", "/cyan/team_world_model", TeamWorldModel, False),
+    "ai_core": ("cyan/ai_core", "/cyan/role_assignment", RoleAssignment, False),
+    "vision": ("cyan/r1/vision", f"{NS}/observations", VisionObservations, False),
+    "odometry": ("cyan/r1/odometry", f"{NS}/odom", Odometry, True),
+    "localization": ("cyan/r1/localization", f"{NS}/local_world", LocalWorld, True),
+    "control": ("cyan/r1/control", f"{NS}/motor_voltages", MotorVoltages, True),
+}
+#: topics several processes publish at once (sequence numbers interleave): not checked per run
+_SHARED = {"/diagnostics", "/rosout", "/parameter_events"}
+
+
+def _specs(path: Path) -> list[Any]:
+    specs = [sim_spec([NS], [START], 3, ball=[0.0, 0.0], markers_rate=0.0, duration=DURATION,
+                      half_length=DURATION, lockstep_timeout=0.1)]
+    specs += robot_stack(NS, START, play=True)
+    specs += team_stack("cyan", ["r1"])
+    specs.append(recorder_spec(str(path), metadata={"test": "faults"}))
+    return specs
+
+
+def _sequence_gaps(path: Path) -> tuple[dict[str, list[str]], dict[str, int], list[int]]:
+    """Per topic: the gaps in its publishers' sequence runs (a new run starts where the
+    number falls: a restarted publisher); message counts; the ground truth's ticks."""
+    from omni_msgs.msg import GroundTruth
+    from rclpy.serialization import deserialize_message
+
+    last: dict[str, int] = {}
+    gaps: dict[str, list[str]] = defaultdict(list)
+    counts: dict[str, int] = defaultdict(int)
+    ticks = []
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            topic = channel.topic
+            counts[topic] += 1
+            if topic == "/sim/ground_truth":
+                ticks.append(deserialize_message(message.data, GroundTruth).tick)
+            if topic in _SHARED:
+                continue
+            prev = last.get(topic)
+            if prev is not None and message.sequence > prev + 1:
+                gaps[topic].append(f"{prev} -> {message.sequence}")
+            last[topic] = message.sequence
+    return gaps, counts, ticks
+
+
+def _arrived(times: list[float], _msg: Any) -> None:
+    times.append(time.monotonic())
+
+
+def _kill(kind: str, child: Any, topic: str, control_path: bool, spin: Any, clock: list[float],
+          arrivals: list[float], zeroed: list[tuple[float, bool]], log: list[str]) -> str:
+    """SIGKILL ``child``'s process and check what the module docstring says; a report line."""
+    assert child.proc is not None
+    pid = child.proc.pid
+    sim_at_kill = clock[0]
+    killed = time.monotonic()
+    os.kill(pid, signal.SIGKILL)
+    assert spin(10.0, lambda: child.restarts > 0 and child.proc is not None
+                and child.proc.pid != pid), f"{kind} not restarted: {log[-5:]}"
+    restarted = child.started
+    assert restarted - killed <= 2.0, f"{kind} restarted after {restarted - killed:.2f} s"
+    # the new process's node works: its output flows again
+    assert spin(60.0, lambda: any(a > restarted for a in arrivals)), \
+        f"{kind}: nothing on {topic} after the restart (sim at {clock[0]:.2f} s)"
+    back = min(a for a in arrivals if a > restarted)
+    if control_path:  # r1's voltages were zeroed meanwhile, and released once it was back
+        assert any(z for w, z in zeroed if w >= killed), \
+            f"{kind} down: the watchdog did not zero {NS} ({zeroed[-5:]})"
+        assert spin(20.0, lambda: any(not z for w, z in zeroed if w > back)), \
+            f"{kind} back: {NS} still zeroed"
+    assert clock[0] > sim_at_kill, f"the match stopped after {kind} was killed"
+    return (f"{kind}: restarted {restarted - killed:.2f} s after SIGKILL, output again after "
+            f"{back - killed:.2f} s, sim {sim_at_kill:.1f} -> {clock[0]:.1f} s")
+
+
+def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path: Path) -> None:
+    recording = tmp_path / "faults.mcap"
+    log: list[str] = []
+    supervisor = Supervisor(group_nodes(_specs(recording), "per-node"), env=ros.env(),
+                            restart=True, log=log.append)
+    children = {c.name: c for c in supervisor.children}
+    for name, *_ in KILLS.values():
+        assert name in children, (name, sorted(children))
+    clock: list[float] = [0.0]
+
+    def on_clock(msg: Any) -> None:
+        clock[0] = stamp_to_sec(msg.clock)
+
+    ros.io.create_subscription(Clock, "/clock", on_clock, qos.SENSOR)
+    zeroed: list[tuple[float, bool]] = []  # (wall, r1 zeroed) as /sim reports it
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.name == "/sim":
+                value = next((kv.value for kv in s.values if kv.key == "zeroed"), "")
+                zeroed.append((time.monotonic(), NS in value.split(",")))
+
+    ros.io.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos.STATE)
+    arrivals: dict[str, list[float]] = defaultdict(list)
+    for _name, topic, msg_type, _path in KILLS.values():
+        ros.io.create_subscription(
+            msg_type, topic, functools.partial(_arrived, arrivals[topic]),
+            qos.LATCHED if msg_type in (RoleAssignment, GameState) else qos.STATE)
+    report = []
+
+    def spin(seconds: float, until: Any = None) -> bool:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ros.spin_once(0.02)
+            supervisor.poll()
+            if until is not None and until():
+                return True
+        return until is None
+
+    supervisor.start()
+    try:
+        assert spin(120.0, lambda: clock[0] > 1.0), f"the match did not start: {log}"
+        for kind, (name, topic, _type, control_path) in KILLS.items():
+            report.append(_kill(kind, children[name], topic, control_path, spin, clock,
+                                arrivals[topic], zeroed, log))
+            spin(1.0)
+        assert spin(300.0, lambda: clock[0] >= DURATION - 0.011), \
+            f"the match did not reach {DURATION} s: at {clock[0]:.2f} s"
+        spin(1.5)  # the recorder takes the last messages
+    finally:
+        supervisor.stop()
+    print("\n" + "\n".join(report))
+    assert supervisor.failed is None, supervisor.failed
+
+    gaps, counts, ticks = _sequence_gaps(recording)
+    assert not gaps, f"the recorder lost messages: {dict(gaps)}"
+    assert ticks == list(range(len(ticks))) and ticks[-1] >= round(DURATION * 100) - 1, \
+        (len(ticks), ticks[:3], ticks[-3:])
+    for _name, topic, _type, _path in KILLS.values():
+        assert counts.get(topic, 0) > 0, (topic, sorted(counts))
