@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: all setup test lint match bench bench-team clean
+.PHONY: all setup test lint match bench bench-team bench-soak clean
 
 all: test
 
@@ -26,12 +26,16 @@ match: setup
 
 bench: setup
 	@set -e; for b in bench/bench_*.py bench/lockstep_chain.py; do \
-		case $$b in bench/bench_team.py) continue;; esac; \
+		case $$b in bench/bench_team.py|bench/bench_soak.py) continue;; esac; \
 		echo "== $$b"; $(PY) $$b; done
 
 # 11 full 4v4 games (an hour or more on 2 cores): full team vs baseline, one head vs three.
 bench-team: setup
 	$(PY) bench/bench_team.py $(ARGS)
+
+# a 30-minute 4v4 lockstep match, memory and CPU sampled per process (ARGS="--minutes 5")
+bench-soak: setup
+	$(PY) bench/bench_soak.py $(ARGS)
 
 clean:
 	rm -rf $(VENV) build

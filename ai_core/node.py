@@ -63,7 +63,7 @@ from ai_core.roles import TABLE_FILES, RoleTable, RoleTableError, load_role_tabl
 from ai_core.roles import Role as CoreRole
 from omni_runtime import qos
 from omni_runtime.names import FIELD_FRAME, ROBOTS, TEAMS
-from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
 from omni_runtime.params import Param, ParameterError
 
 __all__ = ["AiCoreNode"]
@@ -137,7 +137,7 @@ class AiCoreNode(OmniNode):
         self._cyan_neg: bool = p["cyan_defends_negative_x"]
         # decisions
         self.models = 0
-        self._last_stamp: float | None = None
+        self._order = StampOrder()
         self._last_phase: Phase | None = None
         self._last_gs_key: tuple[Any, ...] | None = None
         self._last_ra_key: tuple[Any, ...] | None = None
@@ -273,7 +273,7 @@ class AiCoreNode(OmniNode):
             return f"world model with unknown possession {msg.possession}"
         if not math.isfinite(t):
             return "world model with a non-finite stamp"
-        if self._last_stamp is not None and t <= self._last_stamp:
+        if self._order.classify(t) == "stale":
             return "world model stamp not newer than the last"
         if msg.ball_known and not all_finite((msg.ball.position.x, msg.ball.position.y)):
             return "world model with a non-finite ball"
@@ -294,7 +294,10 @@ class AiCoreNode(OmniNode):
         unknown = [r.name for r in msg.robots if r.name not in self.robots]
         if unknown:
             self.reject(f"world model robots {unknown} are not in robots")
-        self._last_stamp = t
+        if self._order.check(t) == "jumped":  # a restarted simulator or replay
+            self.reject("world model stamps jumped back in time: game-state memory restarted")
+            self._estimator = GameStateEstimator(self.params["memory"],
+                                                 self.params["field.length"])
         self.models += 1
         if (self.models - 1) % self._every == 0:
             self._decide(msg, t)

@@ -75,7 +75,7 @@ from omni_kicker.heads import (
 from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw, yaw_to_quaternion
 from omni_runtime.names import FIELD_FRAME, base_frame, parse_robot_namespace
-from omni_runtime.node import OmniNode, all_finite, sec_to_stamp, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, all_finite, sec_to_stamp, stamp_to_sec
 from omni_runtime.params import Param, ParameterError
 
 __all__ = ["KickerNode"]
@@ -121,6 +121,7 @@ class KickerNode(OmniNode):
         self._config = self._make_config()
         self.add_on_set_parameters_callback(self._check_together)
         self._now: float | None = None  # newest input stamp, s
+        self._order = StampOrder()
         self._pose: tuple[float, float, float] | None = None
         self._reading: KickerReading | None = None
         self._state_msg: KickerState | None = None
@@ -189,7 +190,12 @@ class KickerNode(OmniNode):
 
     # -- inputs ---------------------------------------------------------------------------
     def _advance_clock(self, t: float) -> None:
-        if self._now is None or t > self._now:
+        """The kicker's time is its newest input stamp; a jump back (a restarted simulator,
+        or a genuine stamp after a bogus far-future one) restarts it."""
+        kind = self._order.check(t)
+        if kind == "jumped":
+            self.reject("input stamps jumped back in time: kicker clock restarted")
+        if kind != "stale":
             self._now = t
 
     def _on_request(self, msg: KickRequest) -> None:

@@ -60,15 +60,19 @@ class StampOrder:
         self.jump = jump
         self.last: float | None = None
 
-    def check(self, t: float) -> str:
+    def classify(self, t: float) -> str:
+        """What ``t`` would be, without taking it."""
         last = self.last
-        if last is not None and t <= last:
-            if last - t <= self.jump:
-                return "stale"
+        if last is None or t > last:
+            return "next"
+        return "stale" if last - t <= self.jump else "jumped"
+
+    def check(self, t: float) -> str:
+        """Classify ``t`` and, unless it is stale, take it as the newest stamp."""
+        kind = self.classify(t)
+        if kind != "stale":
             self.last = t
-            return "jumped"
-        self.last = t
-        return "next"
+        return kind
 
 
 class OmniNode(Node):

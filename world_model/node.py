@@ -31,7 +31,7 @@ from omni_msgs.msg import LocalWorld, RobotState, TeamWorldModel, WorldObject
 from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw
 from omni_runtime.names import FIELD_FRAME, ROBOTS, TEAMS, robot_namespace, team_namespace
-from omni_runtime.node import OmniNode, sec_to_stamp, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, sec_to_stamp, stamp_to_sec
 from omni_runtime.params import Param, ParameterError
 from world_model.fusion import (
     ObjectEstimate,
@@ -204,6 +204,7 @@ class WorldModelNode(OmniNode):
         except ValueError as err:
             raise ParameterError(f"{fqn}: {err}") from None
         self.team = team
+        self._orders = {r: StampOrder() for r in robots}
         self._pending: TimeMsg | None = None
         """Stamp whose model is being gathered."""
         self._published: int | None = None
@@ -236,6 +237,15 @@ class WorldModelNode(OmniNode):
         except ReportError as err:
             self.reject(str(err))
             return
+        if report.robot == robot and self._orders[robot].check(report.stamp) == "jumped":
+            # a restarted simulator or replay (or the first genuine stamp after a bogus
+            # far-future one): a new world model from these reports on
+            self.reject(f"local world stamps of {robot} jumped back in time: model restarted")
+            self.core = WorldModelConstructor(self.team, list(self.core.robots),
+                                              params_from(self.params))
+            self._orders = {r: StampOrder() for r in self._orders}
+            self._orders[robot].check(report.stamp)
+            self._pending, self._published = None, None
         reason = self.core.check(report)
         if reason is None and report.robot != robot:
             reason = f"local world of robot {report.robot!r} on {robot}'s topic"

@@ -11,6 +11,9 @@ simulator ticks. The test fails on:
 * a crash: any exception out of a node's callback or timer (the executor raises it);
 * a NaN or infinity in anything a node publishes (every publisher of every node is watched as
   it publishes);
+* a node locked out by what it got: after the storm the genuine chain (sim encoders and images
+  -> odometry, vision -> localization -> control -> sim; local world -> world model -> AI Core)
+  must flow again;
 * a node that subscribes to something and reports no rejection on ``/diagnostics``, or whose
   ``/diagnostics`` counts differ from what it refused;
 * a run-time parameter change of the wrong type or out of range that a node accepts.
@@ -25,6 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from hostile import apply, non_finite, recipes
 from hypothesis import HealthCheck, Phase, given, settings
@@ -40,6 +44,13 @@ from omni_runtime.testing import RosHarness
 #: hostile messages in all (issue 9: at least 10,000 in CI)
 MESSAGES = 10_000
 NS = "/cyan/r1"
+#: spin the nodes after every few hostile messages (each topic's subscription queue holds
+#: them: one topic gets one message per round of the topics)
+SPIN_EVERY = 4
+#: streams the genuine chain publishes all the time (sim -> robot -> team), checked after
+LIVE = ("/clock", f"{NS}/joint_states", f"{NS}/odom", f"{NS}/pose", f"{NS}/motor_voltages",
+        f"{NS}/observations", f"{NS}/local_world", "/cyan/team_world_model",
+        f"{NS}/kicker_status", "/magenta/r1/joint_states")
 HOSTILE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -166,6 +177,7 @@ def _message_type(name: str) -> Any:
     return getattr(importlib.import_module(f"{package}.msg"), cls)
 
 
+@pytest.mark.timeout(600)  # about 2 minutes on 2 idle cores; far longer on a loaded machine
 def test_hostile_messages_on_every_subscribed_topic(ros: RosHarness, tmp_path: Path) -> None:
     watch = Watch()
     nodes: list[OmniNode] = []
@@ -186,6 +198,7 @@ def test_hostile_messages_on_every_subscribed_topic(ros: RosHarness, tmp_path: P
                   "/cyan/team_world_model", "/referee/state", "/magenta/r1/motor_voltages"):
         assert topic in targets, f"{topic} missing from the discovered subscriptions"
     topics = sorted(targets)
+    assert len(topics) > SPIN_EVERY
     pubs = {t: ros.io.create_publisher(_message_type(targets[t]), t, HOSTILE_QOS)
             for t in topics}
     sent = collections.Counter[str]()
@@ -201,11 +214,14 @@ def test_hostile_messages_on_every_subscribed_topic(ros: RosHarness, tmp_path: P
         pubs[topic].publish(msg)
         sent[topic] += 1
         recent.append(f"{topic}: {', '.join(done)}")
+        n = sum(sent.values())
         try:
-            ros.spin_once(0.0)
-            if sum(sent.values()) % 50 == 0:
+            if n % SPIN_EVERY == 0:  # each topic gets one message in len(topics) > SPIN_EVERY
+                ros.spin_once(0.0)
+            if n % 1000 == 0:
                 for node in nodes:
                     watch.wrap(node)
+                print(f"  {n} hostile messages, {time.perf_counter() - began:.0f} s", flush=True)
         except Exception as err:
             raise AssertionError("a node crashed; the last hostile messages:\n  "
                                  + "\n  ".join(recent)) from err
@@ -214,6 +230,20 @@ def test_hostile_messages_on_every_subscribed_topic(ros: RosHarness, tmp_path: P
     fuzz()
     fuzz_seconds = time.perf_counter() - began
     ros.spin_for(2.5)  # the last messages are taken; /diagnostics goes out once a second
+
+    # no node is locked out by what it got (a far-future stamp, say): the genuine chain
+    # from the simulator's encoders and images to the AI Core still runs
+    before = dict(watch.published)
+    ai_core: Any = next(n for n in nodes if n.get_name() == "ai_core")
+    decisions = ai_core.decisions
+
+    def silent() -> list[str]:
+        return [t for t in LIVE if watch.published[t] <= before.get(t, 0)]
+
+    ros.spin_until(lambda: not silent(), timeout=30.0, status=lambda: f"silent: {silent()}",
+                   what="every stream of the genuine chain flowing again")
+    ros.spin_until(lambda: ai_core.decisions > decisions, timeout=30.0,
+                   what="the AI Core deciding again")
 
     total = sum(sent.values())
     assert total >= MESSAGES, f"only {total} hostile messages were published"

@@ -4,7 +4,9 @@ A short lockstep match, one node per process (``per-node`` grouping, built from
 :mod:`omni_bringup.stack` and the launcher's :class:`~omni_bringup.launcher.Supervisor`): the
 pybullet sim with the referee, cyan r1's whole stack (vision, odometry, localization, control,
 kicker, Role Engine), cyan's world model and AI Core, and the recorder. Every few sim seconds
-one process is killed with SIGKILL, each node kind once, the sim last. Checked for each:
+one process is killed with SIGKILL, each node kind once, the sim first (it is the world: the
+restarted one starts the match over at t = 0, and the robot's nodes must follow the jump back).
+Checked for each:
 
 * the supervisor restarts it within 2 s of its death;
 * the match goes on: sim time keeps advancing, and the match ends at its duration;
@@ -13,7 +15,8 @@ one process is killed with SIGKILL, each node kind once, the sim last. Checked f
 * the restarted node works again: its output topic flows from the new process; a restarted
   world model or AI Core re-publishes its (latched) state from the next reports;
 * the recorder, never killed, lost no message: on every topic of one publisher at a time each
-  publisher's sequence numbers are gapless, and the ground truth has every tick.
+  publisher's sequence numbers are gapless, and the ground truth has every tick of both the
+  killed sim's timeline and the restarted one's.
 """
 
 from __future__ import annotations
@@ -30,12 +33,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
 from nav_msgs.msg import Odometry
 from omni_msgs.msg import (
-    GameState,
     KickerState,
     LocalWorld,
+    MotionGoal,
     MotorVoltages,
     RoleAssignment,
-    RoleStatus,
     TeamWorldModel,
     VisionObservations,
 )
@@ -50,12 +52,14 @@ from omni_runtime.testing import RosHarness
 
 NS = "/cyan/r1"
 START = (-2.0, 0.0, 0.0)
-DURATION = 30.0  # sim s
+DURATION = 25.0  # sim s, after the sim's restart
+SIM_KILL_AT = 2.5  # sim s: killed first, a jump back of more than StampOrder's 1 s
 #: kind -> (process name in per-node grouping, a topic its node publishes, message type,
-#: on the control path)
+#: on the control path); the Role Engine's and AI Core's topics are latched: a restarted one
+#: publishes its first goal or assignment before it has discovered the test's subscriber
 KILLS: dict[str, tuple[str, str, Any, bool]] = {
     "kicker": ("cyan/r1/kicker", f"{NS}/kicker_status", KickerState, False),
-    "role_engine": ("cyan/r1/role_engine", f"{NS}/role_status", RoleStatus, False),
+    "role_engine": ("cyan/r1/role_engine", f"{NS}/motion_goal", MotionGoal, False),
     "world_model": ("cyan/world_model", "/cyan/team_world_model", TeamWorldModel, False),
     "ai_core": ("cyan/ai_core", "/cyan/role_assignment", RoleAssignment, False),
     "vision": ("cyan/r1/vision", f"{NS}/observations", VisionObservations, False),
@@ -131,6 +135,28 @@ def _kill(kind: str, child: Any, topic: str, control_path: bool, spin: Any, cloc
             f"{back - killed:.2f} s, sim {sim_at_kill:.1f} -> {clock[0]:.1f} s")
 
 
+def _kill_sim(child: Any, spin: Any, clock: list[float], voltages: list[tuple[float, float]],
+              log: list[str]) -> str:
+    """SIGKILL the simulator: it is the world, so the restarted one starts the match over at
+    t = 0; the robot's nodes see their input stamps jump back, restart their filters and
+    answer the new timeline (voltages stamped in it reach the new sim)."""
+    assert child.proc is not None
+    pid = child.proc.pid
+    sim_at_kill = clock[0]
+    killed = time.monotonic()
+    os.kill(pid, signal.SIGKILL)
+    assert spin(10.0, lambda: child.restarts > 0 and child.proc is not None
+                and child.proc.pid != pid), f"sim not restarted: {log[-5:]}"
+    restarted = child.started
+    assert restarted - killed <= 2.0, f"sim restarted after {restarted - killed:.2f} s"
+    assert spin(120.0, lambda: any(w > restarted and t < sim_at_kill - 1.0
+                                   for w, t in voltages)), \
+        f"no voltages in the new timeline (sim at {clock[0]:.2f} s): {log[-5:]}"
+    back = min(w for w, t in voltages if w > restarted and t < sim_at_kill - 1.0)
+    return (f"sim: restarted {restarted - killed:.2f} s after SIGKILL at {sim_at_kill:.1f} s "
+            f"sim, r1 answering the new timeline after {back - killed:.2f} s")
+
+
 def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path: Path) -> None:
     recording = tmp_path / "faults.mcap"
     log: list[str] = []
@@ -154,11 +180,15 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
                 zeroed.append((time.monotonic(), NS in value.split(",")))
 
     ros.io.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos.STATE)
+    voltages: list[tuple[float, float]] = []  # (wall, stamp) of r1's commands
+    ros.io.create_subscription(
+        MotorVoltages, f"{NS}/motor_voltages",
+        lambda m: voltages.append((time.monotonic(), stamp_to_sec(m.header.stamp))), qos.COMMAND)
     arrivals: dict[str, list[float]] = defaultdict(list)
     for _name, topic, msg_type, _path in KILLS.values():
         ros.io.create_subscription(
             msg_type, topic, functools.partial(_arrived, arrivals[topic]),
-            qos.LATCHED if msg_type in (RoleAssignment, GameState) else qos.STATE)
+            qos.LATCHED if msg_type in (RoleAssignment, MotionGoal) else qos.STATE)
     report = []
 
     def spin(seconds: float, until: Any = None) -> bool:
@@ -172,7 +202,8 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
 
     supervisor.start()
     try:
-        assert spin(120.0, lambda: clock[0] > 1.0), f"the match did not start: {log}"
+        assert spin(180.0, lambda: clock[0] > SIM_KILL_AT), f"the match did not start: {log}"
+        report.append(_kill_sim(children["sim"], spin, clock, voltages, log))
         for kind, (name, topic, _type, control_path) in KILLS.items():
             report.append(_kill(kind, children[name], topic, control_path, spin, clock,
                                 arrivals[topic], zeroed, log))
@@ -187,7 +218,11 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
 
     gaps, counts, ticks = _sequence_gaps(recording)
     assert not gaps, f"the recorder lost messages: {dict(gaps)}"
-    assert ticks == list(range(len(ticks))) and ticks[-1] >= round(DURATION * 100) - 1, \
-        (len(ticks), ticks[:3], ticks[-3:])
+    # two timelines, the killed sim's and the restarted one's: each has every tick
+    cut = next(i for i in range(1, len(ticks)) if ticks[i] < ticks[i - 1])
+    first, second = ticks[:cut], ticks[cut:]
+    assert first == list(range(first[0], first[0] + len(first))), first[:5]
+    assert second == list(range(len(second))), second[:5]
+    assert second[-1] >= round(DURATION * 100) - 1, second[-3:]
     for _name, topic, _type, _path in KILLS.values():
         assert counts.get(topic, 0) > 0, (topic, sorted(counts))
