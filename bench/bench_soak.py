@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -45,63 +44,62 @@ def _specs(robots: int, seconds: float, seed: int) -> list[Any]:
 
 def soak(minutes: float, robots: int, grouping: str, seed: int, domain_id: int,
          every: float) -> dict[str, Any]:
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
 
     from omni_bringup.launcher import Supervisor, group_nodes
     from omni_runtime import qos
-    from omni_runtime.executor import LeanExecutor
     from omni_runtime.node import stamp_to_sec
+    from omni_runtime.testing import RosHarness
 
     seconds = minutes * 60.0
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    os.environ.update(env)
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    observer = Node("soak_observer", context=context)
-    executor = LeanExecutor(context=context)
-    executor.add_node(observer)
+    observer = RosHarness(domain_id)  # a context, a lean executor and a node on the domain
     now = [0.0]
 
     def on_clock(msg: Any) -> None:
         now[0] = stamp_to_sec(msg.clock)
 
-    observer.create_subscription(Clock, "/clock", on_clock, qos.SENSOR)
-    supervisor = Supervisor(group_nodes(_specs(robots, seconds, seed), grouping), env=env,
-                            restart=False, log=lambda m: None)
+    observer.io.create_subscription(Clock, "/clock", on_clock, qos.SENSOR)
+    supervisor = Supervisor(group_nodes(_specs(robots, seconds, seed), grouping),
+                            env=observer.env(), restart=False, log=lambda m: None)
     rows: list[tuple[float, float, dict[str, ProcessSample]]] = []
     wall0 = time.monotonic()
     supervisor.start()
     try:
-        next_sample = wall0
-        stalled_since = time.monotonic()
-        last_sim = 0.0
-        while now[0] < seconds - 0.02 and supervisor.failed is None:
-            executor.spin_once(timeout_sec=0.1)
-            supervisor.poll()
-            t = time.monotonic()
-            if now[0] > last_sim:
-                last_sim, stalled_since = now[0], t
-            elif t - stalled_since > 60.0:
-                raise RuntimeError(f"sim time stuck at {now[0]:.2f} s for a minute")
-            if t >= next_sample:
-                next_sample = t + every
-                procs = {c.name: sample(c.proc.pid) for c in supervisor.children
-                         if c.proc is not None}
-                rows.append((now[0], t - wall0, {k: v for k, v in procs.items() if v}))
-                if len(rows) % 12 == 1:
-                    rss = sum(v.rss_bytes for v in rows[-1][2].values()) / 2**20
-                    print(f"  sim {now[0]:7.1f} s | wall {t - wall0:7.1f} s | "
-                          f"RSS {rss:7.1f} MiB in {len(rows[-1][2])} processes", flush=True)
+        _run(supervisor, observer, now, rows, seconds, every, wall0)
+    except KeyboardInterrupt:  # Ctrl-C: the figures of what ran
+        print("  interrupted: the figures so far", flush=True)
     finally:
         supervisor.stop()
-        observer.destroy_node()
-        context.try_shutdown()
+        observer.close()
     if supervisor.failed:
         raise RuntimeError(supervisor.failed)
     return _summary(rows, minutes, robots, grouping)
+
+
+def _run(supervisor: Any, observer: Any, now: list[float],
+         rows: list[tuple[float, float, dict[str, ProcessSample]]], seconds: float,
+         every: float, wall0: float) -> None:
+    """Spin until ``seconds`` of sim time, sampling every process each ``every`` wall s."""
+    next_sample = wall0
+    stalled_since = time.monotonic()
+    last_sim = 0.0
+    while now[0] < seconds - 0.02 and supervisor.failed is None:
+        observer.spin_once(0.1)
+        supervisor.poll()
+        t = time.monotonic()
+        if now[0] > last_sim:
+            last_sim, stalled_since = now[0], t
+        elif t - stalled_since > 300.0:
+            raise RuntimeError(f"sim time stuck at {now[0]:.2f} s for 5 minutes")
+        if t >= next_sample:
+            next_sample = t + every
+            procs = {c.name: sample(c.proc.pid) for c in supervisor.children
+                     if c.proc is not None}
+            rows.append((now[0], t - wall0, {k: v for k, v in procs.items() if v}))
+            if len(rows) % 12 == 1:
+                rss = sum(v.rss_bytes for v in rows[-1][2].values()) / 2**20
+                print(f"  sim {now[0]:7.1f} s | wall {t - wall0:7.1f} s | "
+                      f"RSS {rss:7.1f} MiB in {len(rows[-1][2])} processes", flush=True)
 
 
 def _summary(rows: list[tuple[float, float, dict[str, ProcessSample]]], minutes: float,

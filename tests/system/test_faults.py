@@ -80,15 +80,18 @@ def _specs(path: Path) -> list[Any]:
     return specs
 
 
-def _sequence_gaps(path: Path) -> tuple[dict[str, list[str]], dict[str, int], list[int]]:
+def _sequence_gaps(path: Path) -> tuple[dict[str, list[str]], dict[str, int], dict[str, int],
+                                        list[int]]:
     """Per topic: the gaps in its publishers' sequence runs (a new run starts where the
-    number falls: a restarted publisher); message counts; the ground truth's ticks."""
+    number falls: a restarted publisher), the number of runs, message counts; the ground
+    truth's ticks."""
     from omni_msgs.msg import GroundTruth
     from rclpy.serialization import deserialize_message
 
     last: dict[str, int] = {}
     gaps: dict[str, list[str]] = defaultdict(list)
     counts: dict[str, int] = defaultdict(int)
+    runs: dict[str, int] = defaultdict(int)
     ticks = []
     with open(path, "rb") as f:
         for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
@@ -99,10 +102,12 @@ def _sequence_gaps(path: Path) -> tuple[dict[str, list[str]], dict[str, int], li
             if topic in _SHARED:
                 continue
             prev = last.get(topic)
-            if prev is not None and message.sequence > prev + 1:
+            if prev is None or message.sequence < prev:
+                runs[topic] += 1
+            elif message.sequence > prev + 1:
                 gaps[topic].append(f"{prev} -> {message.sequence}")
             last[topic] = message.sequence
-    return gaps, counts, ticks
+    return gaps, runs, counts, ticks
 
 
 def _arrived(times: list[float], _msg: Any) -> None:
@@ -112,15 +117,8 @@ def _arrived(times: list[float], _msg: Any) -> None:
 def _kill(kind: str, child: Any, topic: str, control_path: bool, spin: Any, clock: list[float],
           arrivals: list[float], zeroed: list[tuple[float, bool]], log: list[str]) -> str:
     """SIGKILL ``child``'s process and check what the module docstring says; a report line."""
-    assert child.proc is not None
-    pid = child.proc.pid
     sim_at_kill = clock[0]
-    killed = time.monotonic()
-    os.kill(pid, signal.SIGKILL)
-    assert spin(10.0, lambda: child.restarts > 0 and child.proc is not None
-                and child.proc.pid != pid), f"{kind} not restarted: {log[-5:]}"
-    restarted = child.started
-    assert restarted - killed <= 2.0, f"{kind} restarted after {restarted - killed:.2f} s"
+    killed, restarted = _sigkill(kind, child, spin, log)
     # the new process's node works: its output flows again
     assert spin(60.0, lambda: any(a > restarted for a in arrivals)), \
         f"{kind}: nothing on {topic} after the restart (sim at {clock[0]:.2f} s)"
@@ -135,20 +133,27 @@ def _kill(kind: str, child: Any, topic: str, control_path: bool, spin: Any, cloc
             f"{back - killed:.2f} s, sim {sim_at_kill:.1f} -> {clock[0]:.1f} s")
 
 
+def _sigkill(kind: str, child: Any, spin: Any, log: list[str]) -> tuple[float, float]:
+    """SIGKILL ``child``'s process; wait for the supervisor's restart, which must come within
+    2 s. Returns the wall times of the kill and of the restart."""
+    assert child.proc is not None
+    pid = child.proc.pid
+    killed = time.monotonic()
+    os.kill(pid, signal.SIGKILL)
+    assert spin(10.0, lambda: child.restarts > 0 and child.proc is not None
+                and child.proc.pid != pid), f"{kind} not restarted: {log[-5:]}"
+    restarted = float(child.started)
+    assert restarted - killed <= 2.0, f"{kind} restarted after {restarted - killed:.2f} s"
+    return killed, restarted
+
+
 def _kill_sim(child: Any, spin: Any, clock: list[float], voltages: list[tuple[float, float]],
               log: list[str]) -> str:
     """SIGKILL the simulator: it is the world, so the restarted one starts the match over at
     t = 0; the robot's nodes see their input stamps jump back, restart their filters and
     answer the new timeline (voltages stamped in it reach the new sim)."""
-    assert child.proc is not None
-    pid = child.proc.pid
     sim_at_kill = clock[0]
-    killed = time.monotonic()
-    os.kill(pid, signal.SIGKILL)
-    assert spin(10.0, lambda: child.restarts > 0 and child.proc is not None
-                and child.proc.pid != pid), f"sim not restarted: {log[-5:]}"
-    restarted = child.started
-    assert restarted - killed <= 2.0, f"sim restarted after {restarted - killed:.2f} s"
+    killed, restarted = _sigkill("sim", child, spin, log)
     assert spin(120.0, lambda: any(w > restarted and t < sim_at_kill - 1.0
                                    for w, t in voltages)), \
         f"no voltages in the new timeline (sim at {clock[0]:.2f} s): {log[-5:]}"
@@ -181,9 +186,11 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
 
     ros.io.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos.STATE)
     voltages: list[tuple[float, float]] = []  # (wall, stamp) of r1's commands
-    ros.io.create_subscription(
-        MotorVoltages, f"{NS}/motor_voltages",
-        lambda m: voltages.append((time.monotonic(), stamp_to_sec(m.header.stamp))), qos.COMMAND)
+
+    def on_voltages(msg: Any) -> None:
+        voltages.append((time.monotonic(), stamp_to_sec(msg.header.stamp)))
+
+    ros.io.create_subscription(MotorVoltages, f"{NS}/motor_voltages", on_voltages, qos.COMMAND)
     arrivals: dict[str, list[float]] = defaultdict(list)
     for _name, topic, msg_type, _path in KILLS.values():
         ros.io.create_subscription(
@@ -216,8 +223,11 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
     print("\n" + "\n".join(report))
     assert supervisor.failed is None, supervisor.failed
 
-    gaps, counts, ticks = _sequence_gaps(recording)
+    gaps, runs, counts, ticks = _sequence_gaps(recording)
     assert not gaps, f"the recorder lost messages: {dict(gaps)}"
+    # the sequence numbers are the publishers' own: a killed one's successor starts over
+    assert runs["/clock"] == 2 and runs[f"{NS}/odom"] == 2 and runs[f"{NS}/motor_voltages"] == 2, \
+        dict(runs)
     # two timelines, the killed sim's and the restarted one's: each has every tick
     cut = next(i for i in range(1, len(ticks)) if ticks[i] < ticks[i - 1])
     first, second = ticks[:cut], ticks[cut:]
