@@ -86,6 +86,9 @@ _ENDS: dict[int, str | None] = {
 }
 _NOT_ESTIMATED = 1e6  # covariance of z, roll, pitch
 _SUSPEND_AFTER = 3  # vision timeouts in a row before the node stops waiting
+#: the largest odometry motion between two readings taken as motion, m (no robot moves that
+#: far in one odometry period); a larger one is an odometry reset or a bad reading
+_MAX_ODOMETRY_STEP = 2.0
 
 
 def sightings_from_msg(msg: VisionObservations) -> tuple[Sightings, list[str]]:
@@ -205,7 +208,7 @@ class LocalizationNode(OmniNode):
         self._odom: Pose | None = None
         self._odom_t: float | None = None
         self._order = StampOrder()
-        self._restart_pose: Pose | None = None  # the estimate when the stamps jumped back
+        self._restart_pose: Pose | None = None  # the last good estimate, to restart from
         self._odom_ns: int | None = None
         self._velocity = (0.0, 0.0, 0.0)  # field frame
         self._buffer: list[tuple[int, VisionObservations]] = []  # stamped after the odometry
@@ -308,7 +311,12 @@ class LocalizationNode(OmniNode):
             self._fusion = self._make_fusion(self._restart_pose or (
                 ip["initial.x"], ip["initial.y"], wrap_angle(ip["initial.theta"])))
         else:
-            self._fusion.predict(odometry_increment(self._odom, pose), t - (t_prev or t))
+            step = odometry_increment(self._odom, pose)
+            if math.hypot(step[0], step[1]) <= _MAX_ODOMETRY_STEP:
+                self._fusion.predict(step, t - (t_prev or t))
+            else:  # an odometry reset or a bad reading: re-latched, not moved
+                self.reject(f"odometry moved {math.hypot(step[0], step[1]):.3g} m in one "
+                            f"reading (more than {_MAX_ODOMETRY_STEP} m): re-latched")
         self._odom = pose
         tw = msg.twist.twist
         th = self._fusion.pose[2]
@@ -325,10 +333,11 @@ class LocalizationNode(OmniNode):
             return
         self._publish_pose(msg)
 
-    def _restart_filter(self) -> None:
+    def _restart_filter(self, *, keep_pose: bool = False) -> None:
         """Forget the odometry stream and what waits on it; the filter starts again from its
-        last estimate (or the initial pose) at the next odometry."""
-        if self._fusion is not None:
+        last estimate (``keep_pose``: the last good one; or the initial pose) at the next
+        odometry."""
+        if self._fusion is not None and not keep_pose:
             self._restart_pose = self._fusion.pose
         self._fusion, self._odom, self._odom_t, self._odom_ns = None, None, None, None
         self._buffer.clear()
@@ -427,8 +436,21 @@ class LocalizationNode(OmniNode):
         out.covariance = cov
         return out
 
+    def _estimate_ok(self) -> bool:
+        """True when the estimate is finite; else (a filter driven to overflow by hostile
+        input) it restarts from the last good pose and nothing is published."""
+        assert self._fusion is not None
+        if all_finite([*self._fusion.pose, *self._fusion.covariance.ravel()]):
+            self._restart_pose = self._fusion.pose
+            return True
+        self.reject("non-finite estimate: filter restarted from the last good pose")
+        self._restart_filter(keep_pose=True)
+        return False
+
     def _publish_pose(self, odom: Odometry) -> None:
         assert self._fusion is not None and self._odom is not None
+        if not self._estimate_ok():
+            return
         msg = PoseWithCovarianceStamped()
         msg.header.stamp = odom.header.stamp
         msg.header.frame_id = FIELD_FRAME
@@ -455,6 +477,8 @@ class LocalizationNode(OmniNode):
 
     def _publish_world(self, obs: VisionObservations) -> None:
         assert self._fusion is not None
+        if not self._estimate_ok():
+            return
         x, y, th = self._fusion.pose
         P = self._fusion.covariance
         conf = self._pose_confidence()
