@@ -143,7 +143,11 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.minutes <= 1.0:
         ap.error("--minutes must be more than 1: growth is measured after the first minute")
-    out = soak(a.minutes, a.robots, a.grouping, a.seed, a.domain_id, a.sample)
+    try:
+        out = soak(a.minutes, a.robots, a.grouping, a.seed, a.domain_id, a.sample)
+    except RuntimeError as err:
+        print(f"soak failed: {err}", file=sys.stderr)
+        return 1
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
