@@ -492,8 +492,10 @@ class LocalizationNode(OmniNode):
         for o in obs.objects:
             if not o.has_distance:
                 continue
+            g = self.geometry  # nothing on the carpet is further than its diagonal
+            reach = math.hypot(g.length + 2.0 * g.margin, g.width + 2.0 * g.margin)
             if not (all_finite([o.bearing, o.distance]) and abs(o.bearing) <= math.pi + 1e-9
-                    and o.distance >= 0.0):
+                    and 0.0 <= o.distance <= reach):
                 self.reject("object with a non-finite or impossible bearing or distance")
                 continue
             kind = self._object_kind(o.kind)
@@ -512,6 +514,9 @@ class LocalizationNode(OmniNode):
             cov = (sr * sr * np.outer(u, u) + st * st * np.outer((-u[1], u[0]), (-u[1], u[0]))
                    + P[:2, :2])
             w.covariance = [float(v) for v in cov.reshape(-1)]
+            if not all_finite([w.position.x, w.position.y, *w.covariance]):
+                self.reject("object sighting with a non-finite position or covariance")
+                continue
             if kind == WorldObject.BALL:
                 if ball is None or w.confidence > ball.confidence:
                     ball = w
