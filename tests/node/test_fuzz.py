@@ -177,7 +177,7 @@ def _message_type(name: str) -> Any:
     return getattr(importlib.import_module(f"{package}.msg"), cls)
 
 
-@pytest.mark.timeout(600)  # about 2 minutes on 2 idle cores; far longer on a loaded machine
+@pytest.mark.timeout(900)  # measured: 435 s on 2 cores shared with five other sessions (load 35-50)
 def test_hostile_messages_on_every_subscribed_topic(ros: RosHarness, tmp_path: Path) -> None:
     watch = Watch()
     nodes: list[OmniNode] = []
