@@ -17,6 +17,12 @@ Checked for each:
 * the recorder, never killed, lost no message: on every topic of one publisher at a time each
   publisher's sequence numbers are gapless, and the ground truth has every tick of both the
   killed sim's timeline and the restarted one's.
+
+Known failure (open): when the match runs near real time, the recorder loses about 2 s of
+every stream of the shallow presets (SENSOR depth 5, COMMAND 10, STATE 2) around one of the
+kills, while ``/sim/ground_truth`` (STREAM, depth 500) loses nothing: the recorder stalls
+after a process dies and the writers' KEEP_LAST history cannot cover it. On a crowded machine
+(the sim at 0.1x) it passed twice; at 0.4x it failed once.
 """
 
 from __future__ import annotations
@@ -73,8 +79,11 @@ _SHARED = {"/diagnostics", "/rosout", "/parameter_events"}
 
 
 def _specs(path: Path) -> list[Any]:
+    """The match. A silent robot's tick closes after ``lockstep_timeout`` = 0.1 wall s and
+    the watchdog zeroes it after 0.05 sim s (5 such ticks, 0.5 wall s): sooner than any
+    process comes back (the supervisor's 0.2 s back-off, then a Python start)."""
     specs = [sim_spec([NS], [START], 3, ball=[0.0, 0.0], markers_rate=0.0, duration=DURATION,
-                      half_length=DURATION, lockstep_timeout=0.1)]
+                      half_length=DURATION, lockstep_timeout=0.1, watchdog=0.05)]
     specs += robot_stack(NS, START, play=True)
     specs += team_stack("cyan", ["r1"])
     specs.append(recorder_spec(str(path), metadata={"test": "faults"}))
