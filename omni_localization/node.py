@@ -65,7 +65,7 @@ from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw, yaw_to_quaternion
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, odom_frame, parse_robot_namespace
-from omni_runtime.node import OmniNode, all_finite, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
 from omni_runtime.params import Param, ParameterError, section_params, section_values
 from omni_runtime.schedule import frame_due
 
@@ -86,6 +86,9 @@ _ENDS: dict[int, str | None] = {
 }
 _NOT_ESTIMATED = 1e6  # covariance of z, roll, pitch
 _SUSPEND_AFTER = 3  # vision timeouts in a row before the node stops waiting
+#: the largest odometry motion between two readings taken as motion, m (no robot moves that
+#: far in one odometry period); a larger one is an odometry reset or a bad reading
+_MAX_ODOMETRY_STEP = 2.0
 
 
 def sightings_from_msg(msg: VisionObservations) -> tuple[Sightings, list[str]]:
@@ -204,6 +207,8 @@ class LocalizationNode(OmniNode):
         self._fusion: Fusion | None = None
         self._odom: Pose | None = None
         self._odom_t: float | None = None
+        self._order = StampOrder()
+        self._restart_pose: Pose | None = None  # the last good estimate, to restart from
         self._odom_ns: int | None = None
         self._velocity = (0.0, 0.0, 0.0)  # field frame
         self._buffer: list[tuple[int, VisionObservations]] = []  # stamped after the odometry
@@ -291,18 +296,27 @@ class LocalizationNode(OmniNode):
             self.reject("non-finite odometry pose")
             return
         t = stamp_to_sec(msg.header.stamp)
-        if self._odom_t is not None and t <= self._odom_t:
+        order = self._order.check(t)
+        if order == "stale":
             self.reject("odometry stamp not newer than the last")
             return
+        if order == "jumped":  # a restarted simulator or replay: a new filter from here
+            self.reject("odometry stamps jumped back in time: filter restarted")
+            self._restart_filter()
         if self._held is not None:  # the next tick came first (realtime): give up waiting
             self._timeout()
         t_prev, self._odom_t, self._odom_ns = self._odom_t, t, _ns(msg.header.stamp)
         if self._fusion is None or self._odom is None:
             ip = self.params
-            self._fusion = self._make_fusion(
-                (ip["initial.x"], ip["initial.y"], wrap_angle(ip["initial.theta"])))
+            self._fusion = self._make_fusion(self._restart_pose or (
+                ip["initial.x"], ip["initial.y"], wrap_angle(ip["initial.theta"])))
         else:
-            self._fusion.predict(odometry_increment(self._odom, pose), t - (t_prev or t))
+            step = odometry_increment(self._odom, pose)
+            if math.hypot(step[0], step[1]) <= _MAX_ODOMETRY_STEP:
+                self._fusion.predict(step, t - (t_prev or t))
+            else:  # an odometry reset or a bad reading: re-latched, not moved
+                self.reject(f"odometry moved {math.hypot(step[0], step[1]):.3g} m in one "
+                            f"reading (more than {_MAX_ODOMETRY_STEP} m): re-latched")
         self._odom = pose
         tw = msg.twist.twist
         th = self._fusion.pose[2]
@@ -318,6 +332,16 @@ class LocalizationNode(OmniNode):
             self._wait_timer.reset()
             return
         self._publish_pose(msg)
+
+    def _restart_filter(self, *, keep_pose: bool = False) -> None:
+        """Forget the odometry stream and what waits on it; the filter starts again from its
+        last estimate (``keep_pose``: the last good one; or the initial pose) at the next
+        odometry."""
+        if self._fusion is not None and not keep_pose:
+            self._restart_pose = self._fusion.pose
+        self._fusion, self._odom, self._odom_t, self._odom_ns = None, None, None, None
+        self._buffer.clear()
+        self._held = None
 
     def _fuse_buffered(self, upto: int) -> bool:
         """Fuse the buffered observations stamped up to ``upto``; True if one is stamped so."""
@@ -412,8 +436,21 @@ class LocalizationNode(OmniNode):
         out.covariance = cov
         return out
 
+    def _estimate_ok(self) -> bool:
+        """True when the estimate is finite; else (a filter driven to overflow by hostile
+        input) it restarts from the last good pose and nothing is published."""
+        assert self._fusion is not None
+        if all_finite([*self._fusion.pose, *self._fusion.covariance.ravel()]):
+            self._restart_pose = self._fusion.pose
+            return True
+        self.reject("non-finite estimate: filter restarted from the last good pose")
+        self._restart_filter(keep_pose=True)
+        return False
+
     def _publish_pose(self, odom: Odometry) -> None:
         assert self._fusion is not None and self._odom is not None
+        if not self._estimate_ok():
+            return
         msg = PoseWithCovarianceStamped()
         msg.header.stamp = odom.header.stamp
         msg.header.frame_id = FIELD_FRAME
@@ -440,6 +477,8 @@ class LocalizationNode(OmniNode):
 
     def _publish_world(self, obs: VisionObservations) -> None:
         assert self._fusion is not None
+        if not self._estimate_ok():
+            return
         x, y, th = self._fusion.pose
         P = self._fusion.covariance
         conf = self._pose_confidence()
@@ -453,8 +492,10 @@ class LocalizationNode(OmniNode):
         for o in obs.objects:
             if not o.has_distance:
                 continue
+            g = self.geometry  # nothing on the carpet is further than its diagonal
+            reach = math.hypot(g.length + 2.0 * g.margin, g.width + 2.0 * g.margin)
             if not (all_finite([o.bearing, o.distance]) and abs(o.bearing) <= math.pi + 1e-9
-                    and o.distance >= 0.0):
+                    and 0.0 <= o.distance <= reach):
                 self.reject("object with a non-finite or impossible bearing or distance")
                 continue
             kind = self._object_kind(o.kind)
@@ -473,6 +514,9 @@ class LocalizationNode(OmniNode):
             cov = (sr * sr * np.outer(u, u) + st * st * np.outer((-u[1], u[0]), (-u[1], u[0]))
                    + P[:2, :2])
             w.covariance = [float(v) for v in cov.reshape(-1)]
+            if not all_finite([w.position.x, w.position.y, *w.covariance]):
+                self.reject("object sighting with a non-finite position or covariance")
+                continue
             if kind == WorldObject.BALL:
                 if ball is None or w.confidence > ball.confidence:
                     ball = w

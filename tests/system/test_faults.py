@@ -1,0 +1,249 @@
+"""Process faults (issue 9): SIGKILL each kind of process of a running lockstep match in turn.
+
+A short lockstep match, one node per process (``per-node`` grouping, built from
+:mod:`omni_bringup.stack` and the launcher's :class:`~omni_bringup.launcher.Supervisor`): the
+pybullet sim with the referee, cyan r1's whole stack (vision, odometry, localization, control,
+kicker, Role Engine), cyan's world model and AI Core, and the recorder. Every few sim seconds
+one process is killed with SIGKILL, each node kind once, the sim first (it is the world: the
+restarted one starts the match over at t = 0, and the robot's nodes must follow the jump back).
+Checked for each:
+
+* the supervisor restarts it within 2 s of its death;
+* the match goes on: sim time keeps advancing, and the match ends at its duration;
+* when the process was on the control path (odometry, localization, control) the sim's watchdog
+  zeroed r1's voltages while it was down (``/diagnostics`` of ``/sim``, key ``zeroed``);
+* the restarted node works again: its output topic flows from the new process; a restarted
+  world model or AI Core re-publishes its (latched) state from the next reports;
+* the recorder, never killed, lost no message: on every topic of one publisher at a time each
+  publisher's sequence numbers are gapless, and the ground truth has every tick of both the
+  killed sim's timeline and the restarted one's.
+
+Known failure (open): when the match runs near real time, the recorder loses about 2 s of
+every stream of the shallow presets (SENSOR depth 5, COMMAND 10, STATE 2) around one of the
+kills, while ``/sim/ground_truth`` (STREAM, depth 500) loses nothing: the recorder stalls
+after a process dies and the writers' KEEP_LAST history cannot cover it. On a crowded machine
+(the sim at 0.1x) it passed twice; at 0.4x it failed once.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import signal
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from mcap.reader import make_reader
+from nav_msgs.msg import Odometry
+from omni_msgs.msg import (
+    KickerState,
+    LocalWorld,
+    MotionGoal,
+    MotorVoltages,
+    RoleAssignment,
+    TeamWorldModel,
+    VisionObservations,
+)
+from rosgraph_msgs.msg import Clock
+
+from omni_bringup.launcher import Supervisor, group_nodes
+from omni_bringup.recorder import recorder_spec
+from omni_bringup.stack import robot_stack, sim_spec, team_stack
+from omni_runtime import qos
+from omni_runtime.node import stamp_to_sec
+from omni_runtime.testing import RosHarness
+
+NS = "/cyan/r1"
+START = (-2.0, 0.0, 0.0)
+DURATION = 25.0  # sim s, after the sim's restart
+SIM_KILL_AT = 2.5  # sim s: killed first, a jump back of more than StampOrder's 1 s
+#: kind -> (process name in per-node grouping, a topic its node publishes, message type,
+#: on the control path); the Role Engine's and AI Core's topics are latched: a restarted one
+#: publishes its first goal or assignment before it has discovered the test's subscriber
+KILLS: dict[str, tuple[str, str, Any, bool]] = {
+    "kicker": ("cyan/r1/kicker", f"{NS}/kicker_status", KickerState, False),
+    "role_engine": ("cyan/r1/role_engine", f"{NS}/motion_goal", MotionGoal, False),
+    "world_model": ("cyan/world_model", "/cyan/team_world_model", TeamWorldModel, False),
+    "ai_core": ("cyan/ai_core", "/cyan/role_assignment", RoleAssignment, False),
+    "vision": ("cyan/r1/vision", f"{NS}/observations", VisionObservations, False),
+    "odometry": ("cyan/r1/odometry", f"{NS}/odom", Odometry, True),
+    "localization": ("cyan/r1/localization", f"{NS}/local_world", LocalWorld, True),
+    "control": ("cyan/r1/control", f"{NS}/motor_voltages", MotorVoltages, True),
+}
+#: topics several processes publish at once (sequence numbers interleave): not checked per run
+_SHARED = {"/diagnostics", "/rosout", "/parameter_events"}
+
+
+def _specs(path: Path) -> list[Any]:
+    """The match. A silent robot's tick closes after ``lockstep_timeout`` = 0.1 wall s and
+    the watchdog zeroes it after 0.05 sim s (5 such ticks, 0.5 wall s): sooner than any
+    process comes back (the supervisor's 0.2 s back-off, then a Python start)."""
+    specs = [sim_spec([NS], [START], 3, ball=[0.0, 0.0], markers_rate=0.0, duration=DURATION,
+                      half_length=DURATION, lockstep_timeout=0.1, watchdog=0.05)]
+    specs += robot_stack(NS, START, play=True)
+    specs += team_stack("cyan", ["r1"])
+    specs.append(recorder_spec(str(path), metadata={"test": "faults"}))
+    return specs
+
+
+def _sequence_gaps(path: Path) -> tuple[dict[str, list[str]], dict[str, int], dict[str, int],
+                                        list[int]]:
+    """Per topic: the gaps in its publishers' sequence runs (a new run starts where the
+    number falls: a restarted publisher), the number of runs, message counts; the ground
+    truth's ticks."""
+    from omni_msgs.msg import GroundTruth
+    from rclpy.serialization import deserialize_message
+
+    last: dict[str, int] = {}
+    gaps: dict[str, list[str]] = defaultdict(list)
+    counts: dict[str, int] = defaultdict(int)
+    runs: dict[str, int] = defaultdict(int)
+    ticks = []
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            topic = channel.topic
+            counts[topic] += 1
+            if topic == "/sim/ground_truth":
+                ticks.append(deserialize_message(message.data, GroundTruth).tick)
+            if topic in _SHARED:
+                continue
+            prev = last.get(topic)
+            if prev is None or message.sequence < prev:
+                runs[topic] += 1
+            elif message.sequence > prev + 1:
+                gaps[topic].append(f"{prev} -> {message.sequence}")
+            last[topic] = message.sequence
+    return gaps, runs, counts, ticks
+
+
+def _arrived(times: list[float], _msg: Any) -> None:
+    times.append(time.monotonic())
+
+
+def _kill(kind: str, child: Any, topic: str, control_path: bool, spin: Any, clock: list[float],
+          arrivals: list[float], zeroed: list[tuple[float, bool]], log: list[str]) -> str:
+    """SIGKILL ``child``'s process and check what the module docstring says; a report line."""
+    sim_at_kill = clock[0]
+    killed, restarted = _sigkill(kind, child, spin, log)
+    # the new process's node works: its output flows again
+    assert spin(60.0, lambda: any(a > restarted for a in arrivals)), \
+        f"{kind}: nothing on {topic} after the restart (sim at {clock[0]:.2f} s)"
+    back = min(a for a in arrivals if a > restarted)
+    if control_path:  # r1's voltages were zeroed meanwhile, and released once it was back
+        assert any(z for w, z in zeroed if w >= killed), \
+            f"{kind} down: the watchdog did not zero {NS} ({zeroed[-5:]})"
+        assert spin(20.0, lambda: any(not z for w, z in zeroed if w > back)), \
+            f"{kind} back: {NS} still zeroed"
+    assert clock[0] > sim_at_kill, f"the match stopped after {kind} was killed"
+    return (f"{kind}: restarted {restarted - killed:.2f} s after SIGKILL, output again after "
+            f"{back - killed:.2f} s, sim {sim_at_kill:.1f} -> {clock[0]:.1f} s")
+
+
+def _sigkill(kind: str, child: Any, spin: Any, log: list[str]) -> tuple[float, float]:
+    """SIGKILL ``child``'s process; wait for the supervisor's restart, which must come within
+    2 s. Returns the wall times of the kill and of the restart."""
+    assert child.proc is not None
+    pid = child.proc.pid
+    killed = time.monotonic()
+    os.kill(pid, signal.SIGKILL)
+    assert spin(10.0, lambda: child.restarts > 0 and child.proc is not None
+                and child.proc.pid != pid), f"{kind} not restarted: {log[-5:]}"
+    restarted = float(child.started)
+    assert restarted - killed <= 2.0, f"{kind} restarted after {restarted - killed:.2f} s"
+    return killed, restarted
+
+
+def _kill_sim(child: Any, spin: Any, clock: list[float], voltages: list[tuple[float, float]],
+              log: list[str]) -> str:
+    """SIGKILL the simulator: it is the world, so the restarted one starts the match over at
+    t = 0; the robot's nodes see their input stamps jump back, restart their filters and
+    answer the new timeline (voltages stamped in it reach the new sim)."""
+    sim_at_kill = clock[0]
+    killed, restarted = _sigkill("sim", child, spin, log)
+    assert spin(120.0, lambda: any(w > restarted and t < sim_at_kill - 1.0
+                                   for w, t in voltages)), \
+        f"no voltages in the new timeline (sim at {clock[0]:.2f} s): {log[-5:]}"
+    back = min(w for w, t in voltages if w > restarted and t < sim_at_kill - 1.0)
+    return (f"sim: restarted {restarted - killed:.2f} s after SIGKILL at {sim_at_kill:.1f} s "
+            f"sim, r1 answering the new timeline after {back - killed:.2f} s")
+
+
+@pytest.mark.timeout(600)  # measured: 114-137 s on 2 cores shared with five other sessions
+def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path: Path) -> None:
+    recording = tmp_path / "faults.mcap"
+    log: list[str] = []
+    supervisor = Supervisor(group_nodes(_specs(recording), "per-node"), env=ros.env(),
+                            restart=True, log=log.append)
+    children = {c.name: c for c in supervisor.children}
+    for name, *_ in KILLS.values():
+        assert name in children, (name, sorted(children))
+    clock: list[float] = [0.0]
+
+    def on_clock(msg: Any) -> None:
+        clock[0] = stamp_to_sec(msg.clock)
+
+    ros.io.create_subscription(Clock, "/clock", on_clock, qos.SENSOR)
+    zeroed: list[tuple[float, bool]] = []  # (wall, r1 zeroed) as /sim reports it
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.name == "/sim":
+                value = next((kv.value for kv in s.values if kv.key == "zeroed"), "")
+                zeroed.append((time.monotonic(), NS in value.split(",")))
+
+    ros.io.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos.STATE)
+    voltages: list[tuple[float, float]] = []  # (wall, stamp) of r1's commands
+
+    def on_voltages(msg: Any) -> None:
+        voltages.append((time.monotonic(), stamp_to_sec(msg.header.stamp)))
+
+    ros.io.create_subscription(MotorVoltages, f"{NS}/motor_voltages", on_voltages, qos.COMMAND)
+    arrivals: dict[str, list[float]] = defaultdict(list)
+    for _name, topic, msg_type, _path in KILLS.values():
+        ros.io.create_subscription(
+            msg_type, topic, functools.partial(_arrived, arrivals[topic]),
+            qos.LATCHED if msg_type in (RoleAssignment, MotionGoal) else qos.STATE)
+    report = []
+
+    def spin(seconds: float, until: Any = None) -> bool:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ros.spin_once(0.02)
+            supervisor.poll()
+            if until is not None and until():
+                return True
+        return until is None
+
+    supervisor.start()
+    try:
+        assert spin(180.0, lambda: clock[0] > SIM_KILL_AT), f"the match did not start: {log}"
+        report.append(_kill_sim(children["sim"], spin, clock, voltages, log))
+        for kind, (name, topic, _type, control_path) in KILLS.items():
+            report.append(_kill(kind, children[name], topic, control_path, spin, clock,
+                                arrivals[topic], zeroed, log))
+            spin(1.0)
+        assert spin(300.0, lambda: clock[0] >= DURATION - 0.011), \
+            f"the match did not reach {DURATION} s: at {clock[0]:.2f} s"
+        spin(1.5)  # the recorder takes the last messages
+    finally:
+        supervisor.stop()
+    print("\n" + "\n".join(report))
+    assert supervisor.failed is None, supervisor.failed
+
+    gaps, runs, counts, ticks = _sequence_gaps(recording)
+    assert not gaps, f"the recorder lost messages: {dict(gaps)}"
+    # the sequence numbers are the publishers' own: a killed one's successor starts over
+    assert runs["/clock"] == 2 and runs[f"{NS}/odom"] == 2 and runs[f"{NS}/motor_voltages"] == 2, \
+        dict(runs)
+    # two timelines, the killed sim's and the restarted one's: each has every tick
+    cut = next(i for i in range(1, len(ticks)) if ticks[i] < ticks[i - 1])
+    first, second = ticks[:cut], ticks[cut:]
+    assert first == list(range(first[0], first[0] + len(first))), first[:5]
+    assert second == list(range(len(second))), second[:5]
+    assert second[-1] >= round(DURATION * 100) - 1, second[-3:]
+    for _name, topic, _type, _path in KILLS.values():
+        assert counts.get(topic, 0) > 0, (topic, sorted(counts))
