@@ -18,11 +18,12 @@ Checked for each:
   publisher's sequence numbers are gapless, and the ground truth has every tick of both the
   killed sim's timeline and the restarted one's.
 
-Known failure (open): when the match runs near real time, the recorder loses about 2 s of
-every stream of the shallow presets (SENSOR depth 5, COMMAND 10, STATE 2) around one of the
-kills, while ``/sim/ground_truth`` (STREAM, depth 500) loses nothing: the recorder stalls
-after a process dies and the writers' KEEP_LAST history cannot cover it. On a crowded machine
-(the sim at 0.1x) it passed twice; at 0.4x it failed once.
+The recording is a match's (:func:`omni_bringup.match.image_topics` left out, as omni-match
+does). Found, open: around one of the kills the raw image stream (240 x 240 rgb8 at 30 Hz, the
+only large messages) stops reaching the recorder for about 3 s (seen: 87 images lost in one of
+three runs, every other topic complete); the earlier ~2 s losses on other shallow streams were
+not seen again. Unconfirmed cause: a killed subscriber of the images holds the writer's Fast DDS
+shared-memory buffers until its death is noticed.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from omni_msgs.msg import (
 from rosgraph_msgs.msg import Clock
 
 from omni_bringup.launcher import Supervisor, group_nodes
+from omni_bringup.match import image_topics
 from omni_bringup.recorder import recorder_spec
 from omni_bringup.stack import robot_stack, sim_spec, team_stack
 from omni_runtime import qos
@@ -86,7 +88,8 @@ def _specs(path: Path) -> list[Any]:
                       half_length=DURATION, lockstep_timeout=0.1, watchdog=0.05)]
     specs += robot_stack(NS, START, play=True)
     specs += team_stack("cyan", ["r1"])
-    specs.append(recorder_spec(str(path), metadata={"test": "faults"}))
+    specs.append(recorder_spec(str(path), exclude=image_topics([NS]),
+                               metadata={"test": "faults"}))
     return specs
 
 
