@@ -127,9 +127,9 @@ class MotorBoardNode(OmniNode):
         action = _ACTIONS.get(msg.action)
         if action is None or msg.head > 2 or not (
                 all_finite([msg.power]) and 0.0 <= msg.power <= 1.0):
-            self.reject(f"kicker command with head {msg.head}, action {msg.action}, power "
-                        f"{msg.power}; allowed: head 0-2, KICK/HANDLER_ON/HANDLER_OFF, "
-                        "power in [0, 1]")
+            # one reason for all (a reason per value would grow the counters without bound)
+            self.reject("kicker command out of range; allowed: head 0-2, "
+                        "KICK/HANDLER_ON/HANDLER_OFF, power in [0, 1]")
             return
         self.link.send_kicker(msg.head, action, float(msg.power))
 
@@ -240,7 +240,8 @@ class MotorBoardNode(OmniNode):
             out["error"] = link.error
         if link.last_drop:
             out["last disconnect"] = link.last_drop
-        out.update({f"rejected: {k}": str(v) for k, v in link.counters().items()})
+        # the link's own counters (frames, clipping) beside the node's input rejections
+        out.update({f"link rejected: {k}": str(v) for k, v in link.counters().items()})
         if status is not None:
             out.update({"board time": f"{status.board_time_us * 1e-6:.3f}",
                         "battery": f"{status.battery_mv / 1000.0:.2f} V",

@@ -39,7 +39,7 @@ from omni_bringup.registry import NODES
 from omni_runtime.node import OmniNode, stamp_to_sec
 from omni_runtime.params import Param
 from omni_runtime.process import load_class
-from omni_runtime.testing import RosHarness
+from omni_runtime.testing import RosHarness, domain_for_test
 
 #: hostile messages in all (issue 9: at least 10,000 in CI)
 MESSAGES = 10_000
@@ -54,6 +54,24 @@ LIVE = ("/clock", f"{NS}/joint_states", f"{NS}/odom", f"{NS}/pose", f"{NS}/motor
 HOSTILE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _video(tmp_path: Path) -> Path:
+    import numpy as np
+
+    from omni_camera.source import write_video
+
+    path = tmp_path / "camera.mkv"
+    write_video(path, [np.full((48, 64, 3), 40 * k, np.uint8) for k in range(5)], fps=5.0)
+    return path
+
+
+def _key(tmp_path: Path) -> Path:
+    from team_link.keys import generate_key, write_key
+
+    path = tmp_path / "cyan.key"
+    write_key(path, generate_key())
+    return path
 
 
 def _lineup(tmp_path: Path) -> list[tuple[str, str, str, dict[str, Any]]]:
@@ -74,6 +92,14 @@ def _lineup(tmp_path: Path) -> list[tuple[str, str, str, dict[str, Any]]]:
         ("model_bridge", "model_bridge", "", {"robots": ["/magenta/r1"],
                                               "poses": [1.0, 0.0, 3.14], **fast_start}),
         ("recorder", "recorder", "", {"path": str(tmp_path / "fuzz.mcap")}),
+        # a real robot's parts: a camera playing a video file, a board driver whose port is
+        # missing (it keeps trying to reconnect), a robot's team link with its radio half
+        ("camera", "camera", "/magenta/r3", {"source": str(_video(tmp_path)), "loop": True,
+                                             "rate": 5.0}),
+        ("motor_board", "motor_board", "/magenta/r2", {"port": str(tmp_path / "no-board")}),
+        ("team_link", "team_link", NS, {"key_file": str(_key(tmp_path)),
+                                        "radio_domain": domain_for_test(),
+                                        "radio_discovery": "LOCALHOST"}),
     ]
     missing = set(NODES) - {kind for kind, *_ in lineup}
     assert not missing, f"registry kinds not fuzzed: {sorted(missing)}; add them to _lineup"
@@ -190,9 +216,12 @@ def test_hostile_messages_on_every_subscribed_topic(ros: RosHarness, tmp_path: P
 
     # the targets, from the live graph: every topic any fuzzed node subscribes to
     targets: dict[str, str] = {}
+    subscribed: dict[str, int] = {}
     for node in nodes:
-        for topic, types in ros.io.get_subscriber_names_and_types_by_node(
-                node.get_name(), node.get_namespace()):
+        found = ros.io.get_subscriber_names_and_types_by_node(node.get_name(),
+                                                              node.get_namespace())
+        subscribed[node.get_fully_qualified_name()] = len(found)
+        for topic, types in found:
             targets.setdefault(topic, types[0])
     for topic in ("/cyan/r1/joint_states", "/cyan/r1/pose", "/cyan/r1/image",
                   "/cyan/team_world_model", "/referee/state", "/magenta/r1/motor_voltages"):
@@ -261,7 +290,9 @@ def test_hostile_messages_on_every_subscribed_topic(ros: RosHarness, tmp_path: P
         assert set(counted) <= set(node.rejections), (fqn, counted, node.rejections)
         for reason, n in counted.items():
             assert 0 < n <= node.rejections[reason], (fqn, reason, n)
-        if node.get_name() != "recorder":  # records raw bytes as they come: refuses nothing
+        # the recorder records raw bytes as they come: it refuses nothing; the camera
+        # subscribes to nothing, so it got no hostile message
+        if node.get_name() != "recorder" and subscribed[fqn]:
             assert counted, f"{fqn} refused none of the hostile messages it got"
     tried = sum(_check_parameters(ros, node) for node in nodes)
     assert tried > 300

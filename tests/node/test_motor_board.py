@@ -272,7 +272,7 @@ def test_corrupted_frames_are_refused_counted_and_never_forwarded(
         rejected = {k: v for k, v in driver.link.counters().items()}
         assert sum(v for k, v in rejected.items() if k.startswith("frame ")) > 0, rejected
         ros.spin_until(lambda: diag() is not None and any(
-            k.startswith("rejected: frame ") and int(v) > 0 for k, v in _values(
+            k.startswith("link rejected: frame ") and int(v) > 0 for k, v in _values(
                 diag()).items()),
             what="frame rejects on /diagnostics")
     finally:
