@@ -53,6 +53,9 @@ class LeanExecutor(Executor):
 
     def __init__(self, *, context: Any = None) -> None:
         super().__init__(context=context)
+        #: messages taken from one subscription per round; a batching process (the recorder,
+        #: a round every 50 ms) raises it, or a fast stream outruns the rounds
+        self.max_take = _MAX_TAKE
         self._dirty = True
         self._wait_set: Any = None
         self._subs: list[Subscription] = []
@@ -230,7 +233,7 @@ class LeanExecutor(Executor):
 
     def _take_all(self, sub: Subscription) -> None:
         message_only = sub._callback_type is Subscription.CallbackType.MessageOnly
-        for _ in range(_MAX_TAKE):
+        for _ in range(self.max_take):
             try:
                 info = sub.handle.take_message(sub.msg_type, sub.raw)
             except InvalidHandle:

@@ -92,6 +92,10 @@ def run_nodes(
             nodes.append(node)
             spinner.add_node(node)
         period = max((float(getattr(n, "spin_period", 0.0)) for n in nodes), default=0.0)
+        if period > 0.0 and isinstance(spinner, LeanExecutor):
+            # each round takes everything that arrived since the last (seen: 16 a round, the
+            # executor's fairness cap, lost ground truth at 300+ Hz on a quiet machine)
+            spinner.max_take = 1_000_000
         while not stopping and context.ok():
             start = time.monotonic()
             spinner.spin_once(timeout_sec=0.5)
