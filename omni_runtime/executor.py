@@ -122,22 +122,11 @@ class LeanExecutor(Executor):
     def _fill(self) -> None:
         ws = self._wait_set
         ws.clear_entities()
-        subs, clients, services, timers, guards = self._handles
-        add = ws.add_subscription
-        for h in subs:
-            add(h)
-        add = ws.add_client
-        for h in clients:
-            add(h)
-        add = ws.add_service
-        for h in services:
-            add(h)
-        add = ws.add_timer
-        for h in timers:
-            add(h)
-        add = ws.add_guard_condition
-        for h in guards:
-            add(h)
+        adders = (ws.add_subscription, ws.add_client, ws.add_service, ws.add_timer,
+                  ws.add_guard_condition)
+        for add, handles in zip(adders, self._handles, strict=True):
+            for h in handles:
+                add(h)
         waitables = self._waitables
         now = time.monotonic()
         if self._events and now >= self._events_due:
