@@ -23,6 +23,7 @@ is what a mutually exclusive group guarantees anyway.
 from __future__ import annotations
 
 import inspect
+import threading
 import time
 from collections.abc import Callable, Coroutine
 from typing import Any
@@ -39,6 +40,8 @@ from rclpy.task import Future, Task
 from rclpy.timer import Timer
 from rclpy.utilities import timeout_sec_to_nsec
 from rclpy.waitable import Waitable
+
+from omni_runtime import intra
 
 __all__ = ["LeanExecutor"]
 
@@ -74,6 +77,14 @@ class LeanExecutor(Executor):
         self._guard_by_ptr: dict[int, GuardCondition] = {}
         self._own_guards: set[int] = set()
         self._handles: tuple[list[Any], ...] = ([], [], [], [], [])
+        # intra-process delivery (omni_runtime.intra), where the context has it: messages
+        # published in the process are run at the end of the round that published them; a
+        # guard condition wakes the wait when one is published from another thread
+        self._intra = intra.for_context(self._context)
+        self._intra_guard: GuardCondition | None = None
+        if self._intra is not None:
+            self._intra_guard = GuardCondition(None, None, context=self._context)
+            self._intra.wake = self._intra_guard.trigger
 
     def add_node(self, node: Any) -> bool:
         self._dirty = True
@@ -95,7 +106,8 @@ class LeanExecutor(Executor):
         self._events = [w for w in waitables if isinstance(w, EventHandler)]
         self._waitables = [w for w in waitables if not isinstance(w, EventHandler)]
         own = [g for g in (self._guard, self._sigint_gc) if g is not None]
-        counts = [len(self._subs), len(self._guards) + len(own), len(self._timers),
+        woken = [self._intra_guard] if self._intra_guard is not None else []
+        counts = [len(self._subs), len(self._guards) + len(own) + len(woken), len(self._timers),
                   len(self._clients), len(self._services), 0]
         for waitable in (*self._waitables, *self._events):
             n = waitable.get_num_entities()
@@ -116,7 +128,7 @@ class LeanExecutor(Executor):
         # adding it to the wait set
         self._handles = ([s.handle for s in self._subs], [c.handle for c in self._clients],
                          [v.handle for v in self._services], [t.handle for t in self._timers],
-                         [g.handle for g in (*self._guards, *own)])
+                         [g.handle for g in (*self._guards, *own, *woken)])
         self._dirty = False
 
     def _fill(self) -> None:
@@ -170,11 +182,17 @@ class LeanExecutor(Executor):
             if self._dirty:
                 self._rebuild()
             self._fill()
-        except InvalidHandle:
-            # An entity was destroyed between its guard trigger and this round.
+        except (InvalidHandle, _rclpy.RCLError):
+            # An entity was destroyed between its guard trigger and this round, or without one
+            # (rclpy's destroy_timer and destroy_subscription wake no executor).
             self._dirty = True
             return
         ws = self._wait_set
+        local = self._intra
+        if local is not None:
+            local.spin_thread = threading.get_ident()
+            if local.queue:
+                timeout_sec = 0.0  # messages in flight: poll DDS, then run them
         ws.wait(timeout_sec_to_nsec(timeout_sec))
         if self._is_shutdown:
             return
@@ -218,6 +236,8 @@ class LeanExecutor(Executor):
                 for future in waitable._futures:
                     future._set_executor(self)
                 self._start_coroutine(waitable.execute(data))
+        if local is not None:
+            local.drain(self._call)
         self._run_tasks()
 
     def _take_all(self, sub: Subscription) -> None:

@@ -18,8 +18,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.node import Node
+from rclpy.utilities import get_default_context
 
-from omni_runtime import qos
+from omni_runtime import intra, qos
 from omni_runtime.params import Param, declare_params
 
 __all__ = ["OmniNode", "StampOrder", "all_finite", "sec_to_stamp", "stamp_to_sec"]
@@ -93,6 +94,10 @@ class OmniNode(Node):
         from rclpy.parameter import Parameter
 
         overrides = [Parameter(k, value=v) for k, v in (parameter_overrides or {}).items()]
+        # before rclpy's __init__, which already creates entities (the /clock subscription of
+        # use_sim_time among them) through the two methods below
+        self._intra = intra.for_context(context if context is not None
+                                        else get_default_context())
         super().__init__(
             name,
             namespace=namespace,
@@ -106,6 +111,24 @@ class OmniNode(Node):
         self._diag_timer = self.create_timer(
             1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+
+    def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
+        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`)."""
+        if self._intra is None:
+            return super().create_publisher(*args, **kwargs)
+        pub = super().create_publisher(*args, publisher_class=intra.IntraPublisher, **kwargs)
+        assert isinstance(pub, intra.IntraPublisher)
+        pub.attach(self._intra)
+        return pub
+
+    def create_subscription(self, *args: Any, **kwargs: Any) -> Any:
+        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`)."""
+        sub = super().create_subscription(*args, **kwargs)
+        if self._intra is not None:
+            sub.__class__ = intra.IntraSubscription
+            sub.intra = self._intra  # type: ignore[attr-defined]
+            self._intra.add_subscription(sub)
+        return sub
 
     def on_parameters_changed(self, names: list[str]) -> None:
         """Called after a run-time change of ``names`` was accepted; nodes override it."""

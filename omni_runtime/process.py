@@ -8,6 +8,7 @@ the process with exit code 2 and a one-line error, not a traceback.
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import time
@@ -20,6 +21,7 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from omni_runtime import intra
 from omni_runtime.executor import LeanExecutor
 from omni_runtime.params import ParameterError
 
@@ -59,7 +61,8 @@ def load_class(path: str) -> type:
 
 
 def run_nodes(
-    specs: Sequence[NodeSpec], ros_args: Sequence[str] = (), executor: str = "lean"
+    specs: Sequence[NodeSpec], ros_args: Sequence[str] = (), executor: str = "lean",
+    intra_process: bool = True,
 ) -> int:
     """Create ``specs`` in a fresh context and spin until SIGINT/SIGTERM; return an exit code.
 
@@ -68,8 +71,21 @@ def run_nodes(
     ``spin_period`` attribute (seconds; the recorder's ``batch_period``) gets rounds at most
     that often, each taking everything that arrived since: fewer wake-ups where latency costs
     nothing; and a last round after SIGINT, so nothing that arrived before it is left.
+
+    ``intra_process`` hands messages between the process's nodes over directly, not through
+    DDS (:mod:`omni_runtime.intra`), where there is more than one node, the executor is the
+    lean one and the environment names no Fast DDS profile of its own;
+    ``OMNI_INTRA_PROCESS=0`` in the environment turns it off.
     """
     context = Context()
+    intra_process = (intra_process and executor != "stock" and len(specs) > 1
+                     and os.environ.get("OMNI_INTRA_PROCESS", "1") != "0"
+                     and not any(os.environ.get(v) for v in intra.PROFILE_VARS))
+    if intra_process:
+        # read when the context's DDS participant is made (with the first node); taken out of
+        # the environment again after that, so that no child process inherits it
+        os.environ[intra.PROFILE_VARS[0]] = str(intra.profile_file())
+        intra.enable(context)
     rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
                signal_handler_options=SignalHandlerOptions.NO)
     spinner = (SingleThreadedExecutor if executor == "stock" else LeanExecutor)(context=context)
@@ -91,6 +107,8 @@ def run_nodes(
                        parameter_overrides=spec.parameters)
             nodes.append(node)
             spinner.add_node(node)
+            if intra_process:
+                os.environ.pop(intra.PROFILE_VARS[0], None)
         period = max((float(getattr(n, "spin_period", 0.0)) for n in nodes), default=0.0)
         if period > 0.0 and isinstance(spinner, LeanExecutor):
             # each round takes everything that arrived since the last (seen: 16 a round, the

@@ -49,7 +49,7 @@ from omni_msgs.msg import LocalWorld, SignedEnvelope
 from rclpy.clock import Clock, ClockType
 from rclpy.serialization import deserialize_message, serialize_message
 
-from omni_runtime import qos
+from omni_runtime import intra, qos
 from omni_runtime.names import ROBOTS, TEAMS, parse_robot_namespace
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError
@@ -73,7 +73,6 @@ __all__ = ["TeamLinkNode", "envelope_from_msg", "envelope_msg"]
 
 _PRESETS = {"STATE": qos.STATE, "LATCHED": qos.LATCHED, "STREAM": qos.STREAM}
 #: Environment variables naming a Fast DDS profile: the radio half must not inherit the host's.
-_PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 def envelope_msg(env: Envelope) -> SignedEnvelope:
@@ -188,7 +187,9 @@ class TeamLinkNode(OmniNode):
             raise self._fail("radio_domain", f"value {local} is the local domain; allowed: "
                              "another domain id, so local nodes never join the radio")
         discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
-        profile = next((os.environ[v] for v in _PROFILE_VARS if os.environ.get(v)), "")
+        # the intra-process profile (omni_runtime.intra) says nothing of discovery
+        profile = next((os.environ[v] for v in intra.PROFILE_VARS if os.environ.get(v)
+                        and os.environ[v] != str(intra.profile_file())), "")
         if discovery == "LOCALHOST":
             self.get_logger().warning(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: Fast DDS still listens on every "
@@ -211,7 +212,7 @@ class TeamLinkNode(OmniNode):
     def _start_radio(self, incoming: list[Route]) -> None:
         """The radio half (:mod:`team_link.radio`): a child process on ``radio_domain``; a
         thread reads what it hears."""
-        env = {k: v for k, v in os.environ.items() if k not in _PROFILE_VARS}
+        env = {k: v for k, v in os.environ.items() if k not in intra.PROFILE_VARS}
         env.update(ROS_DOMAIN_ID=str(self.params["radio_domain"]),
                    ROS_AUTOMATIC_DISCOVERY_RANGE=self.params["radio_discovery"])
         self._radio_cmd = [sys.executable, "-m", "team_link.radio", "--team", self.team,

@@ -1,0 +1,66 @@
+"""Intra-process delivery (omni_runtime.intra) in a real process of three nodes: each local
+message arrives exactly once, messages from other processes still arrive, readers elsewhere still
+get the local ones, latched state reaches a late local subscriber, and match counts include the
+local peers."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+from std_msgs.msg import String, UInt32
+
+from omni_runtime import qos
+from omni_runtime.testing import RosHarness
+
+PAIR = Path(__file__).with_name("intra_pair.py")
+
+
+def _run(ros: RosHarness, env: dict[str, str]) -> dict[str, Any]:
+    data = ros.subscribe(UInt32, "/intra/data", qos.STREAM)  # deep: nothing lost under load
+    reports = ros.subscribe(String, "/intra/report", qos.LATCHED)
+    proc = subprocess.Popen([sys.executable, str(PAIR)], env=env)
+    try:
+        pub = ros.publisher(UInt32, "/intra/data")
+        ros.wait_for_subscribers(pub, count=2, timeout=20.0)  # the sink and our own inbox
+        # and the sink has matched us too (a writer can see its reader before the reader sees
+        # it, and then the first messages are lost)
+        reports.wait(lambda m: json.loads(m.data)["publishers_seen"] == 2,
+                     what="the sink matching the test's publisher", timeout=20.0)
+        for k in range(1001, 1051):
+            pub.publish(UInt32(data=k))
+            ros.spin_for(0.005)
+        data.wait(lambda m: m.data == 300, what="the source's last message", timeout=30.0)
+        try:
+            last = reports.wait(lambda m: json.loads(m.data)["own"] >= 300
+                                and json.loads(m.data)["from_test"] >= 50
+                                and json.loads(m.data)["late_latched"],
+                                what="a report with everything in", timeout=30.0)
+        except AssertionError as err:
+            got = reports.messages[-1].data if reports.messages else "no report"
+            raise AssertionError(f"{err}; the last report: {got}") from None
+        report: dict[str, Any] = json.loads(last.data)
+        report["remote_got"] = sorted(m.data for m in data.messages if m.data <= 300)
+        return report
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+@pytest.mark.parametrize("intra", ["on", "off"])
+def test_each_message_arrives_once_from_either_path(ros: RosHarness, intra: str) -> None:
+    env = ros.env()
+    env["OMNI_INTRA_PROCESS"] = "1" if intra == "on" else "0"
+    report = _run(ros, env)
+    assert report["intra"] is (intra == "on")
+    assert report["own"] == 300 and report["distinct_own"] == 300, report
+    assert report["duplicates"] == 0, report
+    assert report["from_test"] == 50, report
+    assert report["latched"] == ["kept"] and report["late_latched"] == ["kept"], report
+    # the source in the process and the test's publisher
+    assert report["publishers_seen"] == 2, report
+    assert report["remote_got"] == list(range(1, 301))
