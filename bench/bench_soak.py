@@ -22,6 +22,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+from omni_bringup.launcher import GROUPINGS
 from omni_bringup.procstat import ProcessSample, sample
 
 
@@ -134,8 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--minutes", type=float, default=30.0, help="sim minutes")
     ap.add_argument("--robots", type=int, default=4, choices=(1, 2, 3, 4),
                     help="robots per team")
-    ap.add_argument("--grouping", default="per-robot", choices=("per-robot", "per-node",
-                                                                "single"))
+    ap.add_argument("--grouping", default="per-robot", choices=GROUPINGS)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--domain-id", type=int, default=93)
     ap.add_argument("--sample", type=float, default=5.0, help="wall seconds between samples")

@@ -14,6 +14,8 @@ port, [its camera,] and the same robot stack as in the simulator, in one process
                 [--start X Y THETA] [--play] [--ros-args --params-file robot.yaml]
 
 Groupings (DESIGN.md "Processes"): ``per-robot`` (default) puts each ``group`` in one process,
+``per-team`` a team's nodes (its robots' and its central ones: messages between them then stay
+in the process, :mod:`omni_runtime.intra`) and keeps the others as in ``per-robot``,
 ``per-node`` gives every node its own process, ``single`` runs everything in one. The supervisor
 restarts a process that dies (back-off 0.2 s doubling to 2 s; not one that refused its
 configuration), and on SIGINT/SIGTERM stops every process: SIGINT first, SIGKILL after a grace time.
@@ -39,11 +41,12 @@ from typing import Any
 import yaml
 
 from omni_bringup.registry import resolve
+from omni_runtime.names import TEAMS
 from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, split_ros_args
 
 __all__ = ["GROUPINGS", "Supervisor", "group_nodes", "load_plan", "main"]
 
-GROUPINGS = ("per-robot", "per-node", "single")
+GROUPINGS = ("per-robot", "per-team", "per-node", "single")
 _PR_SET_PDEATHSIG = 1
 
 
@@ -81,8 +84,11 @@ def group_nodes(specs: Sequence[NodeSpec], grouping: str) -> dict[str, list[Node
         raise PlanError(f"grouping {grouping!r} is not one of {', '.join(GROUPINGS)}")
     groups: dict[str, list[NodeSpec]] = {}
     for spec in specs:
+        team = spec.namespace.strip("/").split("/", 1)[0]
         if grouping == "single":
             key = "all"
+        elif grouping == "per-team" and team in TEAMS:
+            key = team
         elif grouping == "per-node":
             key = f"{spec.namespace.strip('/')}/{spec.name}".strip("/")
         else:

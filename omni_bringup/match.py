@@ -50,6 +50,8 @@ from typing import Any
 
 import numpy as np
 
+from omni_bringup.launcher import GROUPINGS
+
 __all__ = ["main"]
 
 @dataclass
@@ -729,7 +731,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--magenta", "--opponent", dest="magenta", default="full",
                         choices=TABLES, help="magenta's role table")
     parser.add_argument("--grouping", default="per-robot",
-                        choices=("per-robot", "per-node", "single"),
+                        choices=GROUPINGS,
                         help="processes: one per robot, one per node, or one for all")
     parser.add_argument("--mode", default="lockstep", choices=MODES,
                         help=f"lockstep (each tick waits, up to {LOCKSTEP_TIMEOUT:g} wall s, "

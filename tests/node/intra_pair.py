@@ -1,6 +1,7 @@
 """A process of three nodes for test_intra_process.py: ``source`` publishes /intra/data (a
-counter to 300, 100 Hz, from when it has two readers) and latches /intra/latched once; ``sink`` counts what it gets on /intra/data
-(from ``source`` in-process, and from the test in its own process) and on /intra/latched;
+counter to 300, 100 Hz, from when it has two readers) and latches /intra/latched once; ``sink``
+counts what it gets on /intra/data (from ``source`` in-process, and from the test in its own
+process) and on /intra/latched;
 ``late`` subscribes to /intra/latched 1 s after the start. Each second the sink reports on
 /intra/report as JSON (std_msgs/String)."""
 

@@ -74,7 +74,7 @@ def _chain_works(ros: RosHarness, pub: Any, inbox: Any, t: float) -> None:
 
 
 @pytest.mark.parametrize(("grouping", "processes"),
-                         [("per-robot", 1), ("per-node", 2), ("single", 1)])
+                         [("per-robot", 1), ("per-team", 1), ("per-node", 2), ("single", 1)])
 def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: str,
                                      processes: int) -> None:
     plan = tmp_path / "plan.yaml"
