@@ -77,8 +77,12 @@ def _qos_words(profiles: Sequence[Mapping[str, Any]]) -> str:
         return "-"
     p = profiles[0]
     more = f" (+{len(profiles) - 1} publishers)" if len(profiles) > 1 else ""
-    return f"{p.get('reliability')}, {p.get('durability')}, {p.get('history')} " \
-           f"{p.get('depth')}{more}"
+    words = f"{p.get('reliability')}, {p.get('durability')}"
+    # an offered profile as discovery reports it has no history (rmw: unknown, depth 0), as
+    # in rosbag2's recordings; a profile that has one says it
+    if p.get("history") not in (None, "unknown", "system_default"):
+        words += f", {p.get('history')} {p.get('depth')}"
+    return words + more
 
 
 def format_info(info: mcap_io.Info) -> str:

@@ -277,7 +277,18 @@ def test_omni_replay_info_on_cut_files_exits_cleanly(tmp_path: Path) -> None:
     assert whole.returncode == 0, whole.stderr
     assert "Messages:" in whole.stdout and f"{sum(len(v) for v in sent.values())}" in whole.stdout
     assert "/test/Odometry" in whole.stdout and "nav_msgs/msg/Odometry" in whole.stdout
+    # each topic's QoS as its publisher offered it (written with a history here)
+    assert "QoS: reliable, transient_local, keep_last 1" in whole.stdout
+    assert "unknown" not in whole.stdout
     assert whole.stderr == ""
+    offered = tmp_path / "offered.mcap"  # as the recorder writes what discovery reports
+    writer = mcap_io.McapWriter(offered)
+    writer.channel("/t", "std_msgs/msg/String", mcap_io.qos_yaml(
+        [{"history": "unknown", "depth": 0, "reliability": "reliable",
+          "durability": "volatile"}]))
+    writer.close()
+    listed = info(offered)
+    assert listed.stdout.rstrip().endswith("QoS: reliable, volatile"), listed.stdout
     for where in ("header", "middle chunk", "footer"):
         cut = tmp_path / f"cut_{where.replace(' ', '_')}.mcap"
         cut.write_bytes(data[:points[where]])
