@@ -18,19 +18,23 @@ waits for its peers (the simulator's lockstep start) sees the same numbers as wi
 
 Rules this puts on nodes (all of omni-soccer's keep them): never change a message after
 publishing it, and never change a received one; both may be shared. It is on only in processes
-run by :func:`omni_runtime.process.run_nodes` with the lean executor and no Fast DDS profile of
-the user's (``FASTRTPS_DEFAULT_PROFILES_FILE``): a user profile is left as it is, and then every
-message goes through DDS. A node of plain rclpy (not an :class:`~omni_runtime.node.OmniNode`)
-does not take part, so such a node must not share a process with intra-process delivery on.
+run by :func:`omni_runtime.process.run_nodes` of more than one node with the lean executor; a
+Fast DDS profile of the user's (``FASTRTPS_DEFAULT_PROFILES_FILE``, the team hosts'
+loopback-only one, say) is kept, with the property added to its default participant. A node
+of plain rclpy (not an :class:`~omni_runtime.node.OmniNode`) does not take part, so such a node
+must not share a process with intra-process delivery on.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 import tempfile
 import threading
 import time
 import weakref
+import xml.etree.ElementTree as ET
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -69,14 +73,48 @@ _PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 _registry: weakref.WeakKeyDictionary[Any, IntraProcess] = weakref.WeakKeyDictionary()
 
 
-def profile_file() -> Path:
-    """The Fast DDS profile of a process with intra-process delivery (written once per user)."""
-    path = Path(tempfile.gettempdir()) / f"omni-intra-process-{os.getuid()}.xml"
-    if not path.exists() or path.read_text() != _PROFILE:
+def profile_file(base: str | None = None) -> Path:
+    """The Fast DDS profile of a process with intra-process delivery: :data:`_PROFILE`, or the
+    user's profile file ``base`` with the property added to its default participant profile
+    (the loopback-only one of the team hosts, say). Written once per content, in the temp dir.
+    A ``base`` that cannot be read or parsed raises ``ValueError``."""
+    text = _PROFILE if not base else _merged(base)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+    path = Path(tempfile.gettempdir()) / f"omni-intra-process-{os.getuid()}-{digest}.xml"
+    if not path.exists() or path.read_text() != text:
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(_PROFILE)
+        tmp.write_text(text)
         tmp.replace(path)
     return path
+
+
+def _merged(base: str) -> str:
+    ns = "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"
+    ET.register_namespace("", ns)
+    try:
+        root = ET.fromstring(Path(base).read_text())
+    except (OSError, ET.ParseError) as err:
+        raise ValueError(f"Fast DDS profile {base}: {err}") from None
+    q = functools.partial("{{{}}}{}".format, ns)
+    profiles = root if root.tag == q("profiles") else root.find(q("profiles"))
+    if profiles is None:
+        raise ValueError(f"Fast DDS profile {base}: no <profiles> element")
+    defaults = [p for p in profiles.iter(q("participant"))
+                if p.get("is_default_profile") == "true"]
+    if not defaults:
+        ours = ET.fromstring(_PROFILE).find(f"{q('profiles')}/{q('participant')}")
+        assert ours is not None
+        profiles.append(ours)
+        return ET.tostring(root, encoding="unicode")
+    for participant in defaults:
+        parent = participant
+        for tag in ("rtps", "propertiesPolicy", "properties"):
+            child = parent.find(q(tag))
+            parent = child if child is not None else ET.SubElement(parent, q(tag))
+        prop = ET.SubElement(parent, q("property"))
+        ET.SubElement(prop, q("name")).text = "fastdds.ignore_local_endpoints"
+        ET.SubElement(prop, q("value")).text = "true"
+    return ET.tostring(root, encoding="unicode")
 
 
 def enable(context: Any) -> IntraProcess:

@@ -73,18 +73,26 @@ def run_nodes(
     nothing; and a last round after SIGINT, so nothing that arrived before it is left.
 
     ``intra_process`` hands messages between the process's nodes over directly, not through
-    DDS (:mod:`omni_runtime.intra`), where there is more than one node, the executor is the
-    lean one and the environment names no Fast DDS profile of its own;
-    ``OMNI_INTRA_PROCESS=0`` in the environment turns it off.
+    DDS (:mod:`omni_runtime.intra`), where there is more than one node and the executor is the
+    lean one; ``OMNI_INTRA_PROCESS=0`` in the environment turns it off. A Fast DDS profile the
+    environment names is kept, with intra-process delivery's property added (one that cannot be
+    parsed: delivery stays off, said on stderr).
     """
     context = Context()
     intra_process = (intra_process and executor != "stock" and len(specs) > 1
-                     and os.environ.get("OMNI_INTRA_PROCESS", "1") != "0"
-                     and not any(os.environ.get(v) for v in intra.PROFILE_VARS))
+                     and os.environ.get("OMNI_INTRA_PROCESS", "1") != "0")
+    named = next((v for v in intra.PROFILE_VARS if os.environ.get(v)), intra.PROFILE_VARS[0])
+    given = os.environ.get(named)
     if intra_process:
-        # read when the context's DDS participant is made (with the first node); taken out of
-        # the environment again after that, so that no child process inherits it
-        os.environ[intra.PROFILE_VARS[0]] = str(intra.profile_file())
+        try:
+            profile = intra.profile_file(given)
+        except ValueError as err:
+            print(f"warning: intra-process delivery off: {err}", file=sys.stderr, flush=True)
+            intra_process = False
+    if intra_process:
+        # read when the context's DDS participant is made (with the first node); the user's
+        # value is put back after that, so that no child process inherits ours
+        os.environ[named] = str(profile)
         intra.enable(context)
     rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
                signal_handler_options=SignalHandlerOptions.NO)
@@ -108,7 +116,10 @@ def run_nodes(
             nodes.append(node)
             spinner.add_node(node)
             if intra_process:
-                os.environ.pop(intra.PROFILE_VARS[0], None)
+                if given is None:
+                    os.environ.pop(named, None)
+                else:
+                    os.environ[named] = given
         period = max((float(getattr(n, "spin_period", 0.0)) for n in nodes), default=0.0)
         if period > 0.0 and isinstance(spinner, LeanExecutor):
             # each round takes everything that arrived since the last (seen: 16 a round, the

@@ -8,6 +8,7 @@ process) and on /intra/latched;
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections import Counter
 from pathlib import Path
@@ -65,6 +66,7 @@ class Sink(OmniNode):
             "duplicates": sum(v - 1 for v in self.seen.values() if v > 1),
             "latched": self.latched, "late_latched": LATE_LATCHED,
             "publishers_seen": self.sub.get_publisher_count(),
+            "profile_env": os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE"),
         })))
 
 

@@ -1,7 +1,8 @@
 """Intra-process delivery (omni_runtime.intra) in a real process of three nodes: each local
 message arrives exactly once, messages from other processes still arrive, readers elsewhere still
 get the local ones, latched state reaches a late local subscriber, and match counts include the
-local peers."""
+local peers; also under a Fast DDS profile of the user's (the team hosts' loopback-only one),
+which is kept."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from std_msgs.msg import String, UInt32
 
 from omni_runtime import qos
 from omni_runtime.testing import RosHarness
+from team_link.core import localhost_profile
 
 PAIR = Path(__file__).with_name("intra_pair.py")
 
@@ -51,12 +53,17 @@ def _run(ros: RosHarness, env: dict[str, str]) -> dict[str, Any]:
         proc.wait(timeout=10)
 
 
-@pytest.mark.parametrize("intra", ["on", "off"])
+@pytest.mark.parametrize("intra", ["on", "off", "on, loopback-only profile"])
 def test_each_message_arrives_once_from_either_path(ros: RosHarness, intra: str) -> None:
     env = ros.env()
-    env["OMNI_INTRA_PROCESS"] = "1" if intra == "on" else "0"
+    env["OMNI_INTRA_PROCESS"] = "0" if intra == "off" else "1"
+    if "profile" in intra:  # as on a team host (team_link.core.localhost_profile)
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(localhost_profile())
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
     report = _run(ros, env)
-    assert report["intra"] is (intra == "on")
+    assert report["intra"] is (intra != "off")
+    # the environment the nodes run in is the user's again (children inherit no profile of ours)
+    assert report["profile_env"] == env.get("FASTRTPS_DEFAULT_PROFILES_FILE"), report
     assert report["own"] == 300 and report["distinct_own"] == 300, report
     assert report["duplicates"] == 0, report
     assert report["from_test"] == 50, report
