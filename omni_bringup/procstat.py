@@ -1,4 +1,10 @@
-"""Resident memory and CPU time of a process, from ``/proc`` (the soak bench, fault tests)."""
+"""Resident memory and CPU time of a process, from ``/proc`` (the soak and match benches).
+
+``rss_bytes`` counts every page the process maps, its share of the shared libraries (Fast DDS,
+numpy, OpenCV ...) in full, so a sum over many processes overstates the machine's memory;
+``pss_bytes`` (proportional set size) divides each shared page among its users: the sum over
+processes is what they take together.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +12,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ProcessSample", "sample"]
+__all__ = ["ProcessSample", "pss_bytes", "sample"]
 
 _TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -17,6 +23,7 @@ class ProcessSample:
 
     rss_bytes: int
     cpu_seconds: float
+    pss_bytes: int = 0  # 0: not readable (smaps_rollup needs Linux 4.14)
 
 
 def sample(pid: int) -> ProcessSample | None:
@@ -31,4 +38,14 @@ def sample(pid: int) -> ProcessSample | None:
     fields = stat[stat.rindex(")") + 2:].split()  # the name may hold spaces and parentheses
     if rss is None or fields[0] == "Z":
         return None
-    return ProcessSample(rss, (int(fields[11]) + int(fields[12])) / _TICKS)
+    return ProcessSample(rss, (int(fields[11]) + int(fields[12])) / _TICKS, pss_bytes(pid))
+
+
+def pss_bytes(pid: int) -> int:
+    """``pid``'s proportional set size (``/proc/<pid>/smaps_rollup``), or 0 when unreadable."""
+    try:
+        rollup = Path(f"/proc/{pid}/smaps_rollup").read_text()
+    except OSError:
+        return 0
+    return next((int(line.split()[1]) * 1024 for line in rollup.splitlines()
+                 if line.startswith("Pss:")), 0)
