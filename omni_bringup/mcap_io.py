@@ -27,6 +27,7 @@ read at all raises :class:`RecordingError` with what is wrong, never a bare libr
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import heapq
 import io
@@ -41,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
@@ -460,14 +462,29 @@ def _summary_info(p: Path, f: IO[bytes], size: int) -> Info:
     return info
 
 
-class _NoIndexReader(StreamReader):
-    """A stream reader that skips the message indexes after each chunk (a scan reads the
-    chunks themselves; parsing the indexes of a killed 10-minute game costs more than that)."""
+@dataclass(frozen=True)
+class _IndexOffsets:
+    """A message index record after a chunk: its channel and where in the chunk its messages
+    start (offsets into the uncompressed records)."""
+
+    channel_id: int
+    offsets: np.ndarray
+
+
+class _IndexReader(StreamReader):
+    """A stream reader that reads the message indexes after each chunk as one array each (the
+    mcap library builds a Python object per entry: millions for a killed 10-minute game)."""
 
     def _read_record(self, opcode: int, length: int) -> Any:
         if opcode == Opcode.MESSAGE_INDEX:
-            self._stream.read(length)
-            return None
+            body = bytes(self._stream.read(length))
+            if len(body) < 6:
+                raise EndOfFile()
+            channel_id, nbytes = struct.unpack_from("<HI", body)
+            if nbytes % 16 or 6 + nbytes > len(body):
+                raise EndOfFile()
+            entries = np.frombuffer(body, dtype="<u8", count=nbytes // 8, offset=6)
+            return _IndexOffsets(channel_id, entries[1::2])
         return super()._read_record(opcode, length)
 
 
@@ -489,7 +506,7 @@ class _Scan:
     def records(self) -> Iterator[Any]:
         """Top-level records, chunks kept whole (their content via :meth:`chunk_records`)."""
         self.file.seek(0)
-        reader = _NoIndexReader(self.file, skip_magic=False, emit_chunks=True,
+        reader = _IndexReader(self.file, skip_magic=False, emit_chunks=True,
                                 validate_crcs=True)
         try:
             for record in reader.records:
@@ -534,38 +551,64 @@ class _Scan:
         return records
 
 
-    def chunk_counts(self, chunk: Chunk) -> dict[int, tuple[int, int, int]]:
+    def chunk_counts(self, chunk: Chunk,
+                     index: Sequence[_IndexOffsets] = ()) -> dict[int, tuple[int, int, int]]:
         """channel id -> (messages, first, last log time) of a chunk, its schemas and channels
-        registered; the message records are not built (a killed 10-minute game has millions),
-        only their channel and log time read."""
+        registered. With the chunk's message ``index`` the messages are counted from it and only
+        the records between them are read (the schemas and channels), the times are the chunk's;
+        without, every record's channel and log time is read. Message records are never built
+        (a killed 10-minute game has millions)."""
         out: dict[int, tuple[int, int, int]] = {}
         try:
             stream, size = get_chunk_data_stream(chunk, validate_crc=True)
             data = stream.read(size)
-            pos = 0
-            while pos + 9 <= size:
-                opcode = data[pos]
-                (length,) = struct.unpack_from("<Q", data, pos + 1)
-                body, pos = pos + 9, pos + 9 + length
-                if pos > size:
-                    raise ValueError("a record runs past the end of the chunk")
-                if opcode == Opcode.MESSAGE:
-                    cid, log_time = struct.unpack_from("<H4xQ", data, body)
-                    n, lo, hi = out.get(cid, (0, log_time, log_time))
-                    out[cid] = (n + 1, min(lo, log_time), max(hi, log_time))
-                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-                    record = ReadDataStream(io.BytesIO(data[body:pos]))
-                    if opcode == Opcode.SCHEMA:
-                        schema = Schema.read(record)
-                        self.schemas[schema.id] = schema
-                    else:
-                        channel = Channel.read(record)
-                        self.channels[channel.id] = channel
+            if not index:
+                self._walk(data, 0, size, out)
+                return out
+            starts = np.sort(np.concatenate([i.offsets for i in index])).astype(np.int64)
+            if starts.size and int(starts[-1]) + 9 > size:
+                raise ValueError("a message index points past the end of its chunk")
+            lengths = np.frombuffer(data, dtype=np.uint8)[starts[:, None] + np.arange(1, 9)]
+            ends = starts + 9 + lengths.copy().view("<u8").ravel().astype(np.int64)
+            # the other records lie between one message's end and the next one's start
+            lo = np.concatenate([[0], ends]).astype(np.int64)
+            hi = np.concatenate([starts, [size]]).astype(np.int64)
+            if np.any(hi < lo):
+                raise ValueError("the message index does not match the chunk's records")
+            for a, b in zip(lo[hi > lo].tolist(), hi[hi > lo].tolist(), strict=True):
+                self._walk(data, a, b, {})
         except Exception as err:
             self.warnings.append(f"{self.path.name}: a damaged chunk was skipped "
                                  f"({_reason(err)})")
             return {}
+        t0, t1 = chunk.message_start_time, chunk.message_end_time
+        for i in index:
+            n = out.get(i.channel_id, (0, t0, t1))[0]
+            out[i.channel_id] = (n + len(i.offsets), t0, t1)
         return out
+
+    def _walk(self, data: bytes, pos: int, size: int,
+              out: dict[int, tuple[int, int, int]]) -> None:
+        """The records of ``data[pos:size]``: messages counted into ``out``, schemas and
+        channels registered."""
+        while pos + 9 <= size:
+            opcode = data[pos]
+            (length,) = struct.unpack_from("<Q", data, pos + 1)
+            body, pos = pos + 9, pos + 9 + length
+            if pos > size:
+                raise ValueError("a record runs past the end of the chunk")
+            if opcode == Opcode.MESSAGE:
+                cid, log_time = struct.unpack_from("<H4xQ", data, body)
+                n, lo, hi = out.get(cid, (0, log_time, log_time))
+                out[cid] = (n + 1, min(lo, log_time), max(hi, log_time))
+            elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                record = ReadDataStream(io.BytesIO(data[body:pos]))
+                if opcode == Opcode.SCHEMA:
+                    schema = Schema.read(record)
+                    self.schemas[schema.id] = schema
+                else:
+                    channel = Channel.read(record)
+                    self.channels[channel.id] = channel
 
 
 def _reason(err: BaseException) -> str:
@@ -584,13 +627,28 @@ def read_info(path: str | Path) -> Info:
             scan = _Scan(p, f, size, str(err))
         counts: dict[int, int] = {}
         start = end = None
-        for record in scan.records():
-            if not isinstance(record, Chunk):
-                continue
-            for cid, (n, lo, hi) in scan.chunk_counts(record).items():
+        chunk: Chunk | None = None  # the last chunk, with the message indexes after it
+        index: list[_IndexOffsets] = []
+
+        def count(index: list[_IndexOffsets]) -> None:
+            nonlocal start, end
+            if chunk is None:
+                return
+            for cid, (n, lo, hi) in scan.chunk_counts(chunk, index).items():
                 counts[cid] = counts.get(cid, 0) + n
                 start = lo if start is None else min(start, lo)
                 end = hi if end is None else max(end, hi)
+
+        for record in scan.records():
+            if isinstance(record, _IndexOffsets):
+                index.append(record)
+                continue
+            count(index)
+            chunk, index = None, []
+            if isinstance(record, Chunk):
+                # its data is a view of the reader's buffer, which the records after it reuse
+                chunk = dataclasses.replace(record, data=bytes(record.data))
+        count([])  # the file ends after this one: its index may be cut, every record is read
         if scan.header is None:
             raise RecordingError(f"{p}: truncated inside the MCAP header ({size} bytes): no "
                                  "message can be read")

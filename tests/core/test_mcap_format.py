@@ -263,6 +263,43 @@ def test_a_cut_file_gives_an_error_or_a_partial_read_with_a_warning(tmp_path: Pa
         mcap_io.read_info(tmp_path / "missing.mcap")
 
 
+def test_a_scan_finds_channels_registered_chunks_before_their_messages(tmp_path: Path) -> None:
+    """As the recorder writes: a topic is registered when discovered, its first message may come
+    chunks later (and some topics never get one); a scan of a cut file must list them all and
+    count what the complete chunks hold, whether it counts from the message indexes or not."""
+    from std_msgs.msg import String
+
+    path = tmp_path / "late.mcap"
+    writer = mcap_io.McapWriter(path, chunk_size=2_000)
+    qos = mcap_io.qos_yaml([LATCHED])
+    early = writer.channel("/early", "std_msgs/msg/String", qos)
+    silent = writer.channel("/silent", "std_msgs/msg/String", qos)
+    assert silent != early
+    busy = writer.channel("/busy", "std_msgs/msg/String", qos)
+    t = 1_000_000_000
+    for k in range(400):
+        t += 1_000_000
+        writer.write(busy, serialize_message(String(data=f"busy {k}")), t)
+        if k >= 200 and k % 3 == 0:  # /early's messages only from the middle on
+            writer.write(early, serialize_message(String(data=f"early {k}")), t)
+    writer.close()
+    data = path.read_bytes()
+    whole = mcap_io.read_info(path)
+    assert {t.topic: t.count for t in whole.topics} == {"/early": 67, "/silent": 0, "/busy": 400}
+    cut = tmp_path / "cut.mcap"
+    for fraction in (0.3, 0.55, 0.8, 0.97):
+        cut.write_bytes(data[:int(len(data) * fraction)])
+        info = mcap_io.read_info(cut)
+        msgs = list(mcap_io.read_messages(cut))
+        counts = {t.topic: t.count for t in info.topics}
+        assert set(counts) == {"/early", "/silent", "/busy"}, (fraction, counts)
+        assert counts["/busy"] == sum(m.topic == "/busy" for m in msgs), fraction
+        assert counts["/early"] == sum(m.topic == "/early" for m in msgs), fraction
+        assert info.message_count == len(msgs) > 0, fraction
+        assert info.start_ns <= min(m.log_time for m in msgs)
+        assert info.end_ns >= max(m.log_time for m in msgs)
+
+
 def test_omni_replay_info_on_cut_files_exits_cleanly(tmp_path: Path) -> None:
     path = tmp_path / "all.mcap"
     sent, _cdr = _write(path, per_type=6, chunk_size=8_000)
