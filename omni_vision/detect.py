@@ -1,6 +1,6 @@
 """Goals, corner flags, ball and robots in one omni-camera image (chapter 5.1.2, 5.2, 5.3, 7.1).
 
-Pure numpy/OpenCV, no ROS. :class:`VisionDetector` unwarps and classifies the image in the polar
+Pure numpy/OpenCV, no ROS. :class:`VisionDetector` classifies and unwarps the image into the polar
 domain (``omni_vision.segmentation``: a row is a bearing interval, a column an image radius) and
 extracts, in ``base_link`` (bearings counter-clockwise from the robot's front, in [-pi, pi)):
 
@@ -350,8 +350,10 @@ class VisionDetector:
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"VisionDetector.detect: a (H, W, 3) uint8 image is needed, got "
                              f"{image.shape} {image.dtype}")
-        polar = self.sampler.unwarp(image)
-        bits = self.table.classify(polar, order)
+        # classified, then unwarped: nearest-neighbour sampling of the class bits is the class
+        # of the sampled pixel, and the image has fewer pixels (57600) than the grid samples
+        # (70560) and one channel to sample instead of three (0.48 -> 0.31 ms a frame)
+        bits = self.sampler.unwarp(self.table.classify(image, order))
         yellow = np.bitwise_and(bits, ColourClass.YELLOW.bit) != 0
         blue = np.bitwise_and(bits, ColourClass.BLUE.bit) != 0
         frame = _Frame(bits, yellow, blue, self._row_counts(yellow), self._row_counts(blue),

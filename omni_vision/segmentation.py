@@ -15,9 +15,11 @@ mixed colours at the boundaries, where yellow and magenta would average to orang
 (bearing x radius) grid: row ``j`` is the bearing interval ``[-pi + j db, -pi + (j + 1) db)``,
 column ``k`` the image radius ``radii[k]`` (1 px steps by default), i.e. a fixed elevation and,
 below the horizon, a fixed ground distance. A goal is then an interval of rows, a post edge a
-boundary between rows, an object's lowest pixel its smallest column; and only the mirror's
-annulus is classified (the masked centre and the corners are never looked at). The grid rows
-wrap at the bearing -pi = pi: :func:`circular_runs` and :func:`blobs` join across it.
+boundary between rows, an object's lowest pixel its smallest column; the masked centre and the
+corners are never looked at. The detector classifies the image and unwarps the class bits (the
+same grid as classifying the unwarped image, since the sampling is nearest-neighbour, and
+cheaper: the image has fewer pixels than the grid samples). The grid rows wrap at the bearing
+-pi = pi: :func:`circular_runs` and :func:`blobs` join across it.
 """
 
 from __future__ import annotations
@@ -315,14 +317,25 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
     least ``min_area`` samples; at most ``max_count``, the largest first. Returns them and the
     label image (``cv2.connectedComponentsWithStats``'s)."""
     m = mask if mask.dtype == np.uint8 else mask.astype(np.uint8)
+    rows, cols = m.shape
     if not cv2.countNonZero(m):
         return [], np.zeros(m.shape, np.int32)
+    # Labelled within the bounding box of the mask, widened to even rows and columns: the
+    # masks are sparse and the labelling costs per sample of the box (a ball: 150 us of the
+    # whole grid, a few us of its box); BBDT works on 2 x 2 blocks, and a box at even
+    # coordinates gives the same blocks, so the same labels in the same order, as the grid.
+    bx, by, bw, bh = cv2.boundingRect(m)
+    x0, y0 = bx - bx % 2, by - by % 2
+    box = m[y0:by + bh, x0:bx + bw]
     # BBDT (Grana): with statistics several times faster here than OpenCV's default, Spaghetti
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        m, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    n, sub, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+        box, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    labels = np.zeros(m.shape, np.int32)
+    labels[y0:by + bh, x0:bx + bw] = sub
     if n <= 1:
         return [], labels
-    rows, cols = m.shape
+    stats[:, cv2.CC_STAT_LEFT] += x0
+    stats[:, cv2.CC_STAT_TOP] += y0
     root = np.arange(n)
 
     def find(i: int) -> int:

@@ -1,0 +1,220 @@
+"""CPU of one robot's nodes per simulated second, by node, without DDS between them.
+
+    python bench/bench_robot_nodes.py [--seconds 10] [--no-vision] [--json]
+
+The nodes of :func:`omni_bringup.stack.robot_stack` (play, as in the 4v4 match) are created in one
+process and one Context, but no executor spins them: every publisher's ``publish`` is replaced by
+a direct call of the callbacks of the same topic among these nodes (what intra-process delivery
+will do; nothing goes through DDS), and the "simulator" here feeds, tick by tick (100 Hz): the
+passive-wheel encoders of a robot driving a loop (eq. 39 inverted), at 30 Hz the omni-camera
+image of that pose (rendered before timing by ``sim_bridge.camera``), a kicker state and a team
+world model (ball ahead of the robot). A role assignment (attacker) and a referee state come once
+at the start.
+
+Each callback's own CPU time (``time.process_time_ns``, the time of the callbacks it triggers
+taken out) is summed per node. Printed: CPU ms per sim second per node and in total, and
+microseconds per call per callback. Messaging through DDS (take, publish to other processes) and
+the executor are not in these figures; bench/bench_match.py measures the whole. Asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+import numpy as np
+import rclpy
+from omni_msgs.msg import (
+    KickerHead,
+    KickerState,
+    RefereeState,
+    RobotState,
+    Role,
+    RoleAssignment,
+    RoleAssignmentEntry,
+    TeamWorldModel,
+)
+from rclpy.context import Context
+from sensor_msgs.msg import Image, JointState
+
+from omni_bringup.stack import robot_stack
+from omni_kinematics.geometry import RobotParams
+from omni_kinematics.odometry import passive_wheel_matrix
+from omni_runtime.field import FieldGeometry
+from omni_runtime.node import sec_to_stamp
+from omni_runtime.process import load_class
+from omni_vision.mirror import MirrorModel
+from role_engine.engine import ATTACKER
+from sim_bridge.camera import OmniCameraRenderer, RobotDisc
+
+NS = "/cyan/r1"
+DT = 0.01
+CAMERA_EVERY = 3  # ticks: 30 Hz at 100 Hz (the bridge's frame_due rule gives the same count)
+
+
+def _path(t: float) -> tuple[float, float, float]:
+    """The robot's true pose: a 3 m x 2 m ellipse in 12 s, turning slowly."""
+    w = 2.0 * math.pi / 12.0
+    return (3.0 * math.cos(w * t) - 1.0, 2.0 * math.sin(w * t), 0.3 * math.sin(0.5 * t))
+
+
+class _Timer:
+    """Exclusive CPU time per key over nested calls."""
+
+    def __init__(self) -> None:
+        self.total: dict[str, int] = defaultdict(int)
+        self.calls: dict[str, int] = defaultdict(int)
+        self._stack: list[list[int]] = []  # [start, child time]
+
+    def wrap(self, key: str, fn: Callable[[Any], None]) -> Callable[[Any], None]:
+        def timed(msg: Any) -> None:
+            frame = [time.process_time_ns(), 0]
+            self._stack.append(frame)
+            try:
+                fn(msg)
+            finally:
+                self._stack.pop()
+                spent = time.process_time_ns() - frame[0]
+                self.total[key] += spent - frame[1]
+                self.calls[key] += 1
+                if self._stack:
+                    self._stack[-1][1] += spent
+        return timed
+
+
+def run(seconds: float, vision: bool) -> dict[str, Any]:
+    context = Context()
+    rclpy.init(context=context)
+    timer = _Timer()
+    routes: dict[str, list[Callable[[Any], None]]] = defaultdict(list)
+    nodes = []
+    try:
+        start = _path(0.0)
+        for spec in robot_stack(NS, start, vision=vision, play=True):
+            node = load_class(spec.cls)(spec.name, namespace=spec.namespace, context=context,
+                                        parameter_overrides=spec.parameters)
+            nodes.append(node)
+            for sub in node.subscriptions:
+                routes[sub.topic_name].append(
+                    timer.wrap(f"{spec.name}.{sub.callback.__name__}", sub.callback))
+        for node in nodes:
+            for pub in node.publishers:
+                def deliver(msg: Any, topic: str = pub.topic_name) -> None:
+                    for cb in routes.get(topic, ()):
+                        cb(msg)
+                pub.publish = deliver
+        return _feed(seconds, vision, routes, timer)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def _deliver(routes: dict[str, list[Callable[[Any], None]]], topic: str, msg: Any) -> None:
+    for cb in routes.get(topic, ()):
+        cb(msg)
+
+
+def _feed(seconds: float, vision: bool, routes: dict[str, list[Callable[[Any], None]]],
+          timer: _Timer) -> dict[str, Any]:
+    ticks = round(seconds / DT)
+    field, mirror = FieldGeometry(), MirrorModel()
+    robot = RobotParams()
+    ball = (2.5, 0.5)
+    frames: dict[int, np.ndarray] = {}
+    if vision:
+        renderer = OmniCameraRenderer(field, mirror, noise_std=2.0, seed=1)
+        others = [RobotDisc(-3.0, 1.5, team="magenta"), RobotDisc(1.0, -2.0, team="cyan")]
+        for k in range(0, ticks + 1, CAMERA_EVERY):
+            frames[k] = renderer.render(_path(k * DT), others, (*ball, field.ball_radius))
+    referee = RefereeState(cyan_defends_negative_x=True)
+    _deliver(routes, "/referee/state", referee)
+    roles = RoleAssignment(team="cyan", sequence=1, assignments=[
+        RoleAssignmentEntry(robot="r1", role=Role(id=ATTACKER))])
+    _deliver(routes, "/cyan/role_assignment", roles)
+    angles = np.zeros(3)
+    prev = np.array(_path(0.0))
+    cpu0 = time.process_time()
+    for k in range(ticks + 1):
+        t = k * DT
+        pose = np.array(_path(t))
+        twist = pose - prev
+        twist[2] = math.remainder(twist[2], 2.0 * math.pi)
+        angles = angles + passive_wheel_matrix(float(prev[2] + 0.5 * twist[2]), robot.odo_L,
+                                               robot.odo_r, robot.odo_offset) @ twist
+        prev = pose
+        stamp = sec_to_stamp(t)
+        js = JointState(name=["odo1", "odo2", "odo3"], position=[float(a) for a in angles])
+        js.header.stamp = stamp
+        if k % CAMERA_EVERY == 0:
+            if vision:
+                img = frames[k]
+                im = Image(height=img.shape[0], width=img.shape[1], encoding="rgb8",
+                           step=img.shape[1] * 3, data=img.tobytes())
+                im.header.stamp = stamp
+                _deliver(routes, f"{NS}/image", im)
+            ks = KickerState(heads=[KickerHead(charged=True, charge=1.0)] * 3,
+                             ball_head=KickerState.NO_HEAD)
+            ks.header.stamp = stamp
+            _deliver(routes, f"{NS}/kicker_state", ks)
+        _deliver(routes, f"{NS}/joint_states", js)
+        if k % CAMERA_EVERY == 0 and k > 0:
+            model = TeamWorldModel(team="cyan", ball_known=True, robots=[
+                RobotState(name="r1", x=float(pose[0]), y=float(pose[1]),
+                           theta=float(pose[2]), active=True),
+                RobotState(name="r2", x=1.0, y=-2.0, active=True)])
+            model.header.stamp = stamp
+            model.ball.position.x, model.ball.position.y = ball
+            _deliver(routes, "/cyan/team_world_model", model)
+    cpu = time.process_time() - cpu0
+    sim = ticks * DT
+    per_node: dict[str, float] = defaultdict(float)
+    for key, ns in timer.total.items():
+        per_node[key.split(".")[0]] += ns * 1e-6 / sim
+    return {
+        "sim_s": sim,
+        "cpu_ms_per_sim_s": {k: round(v, 2) for k, v in sorted(per_node.items())},
+        "callbacks_ms_per_sim_s": round(sum(per_node.values()), 2),
+        "process_ms_per_sim_s": round(cpu * 1e3 / sim, 2),
+        "us_per_call": {k: round(timer.total[k] * 1e-3 / timer.calls[k], 1)
+                        for k in sorted(timer.total)},
+        "calls_per_sim_s": {k: round(timer.calls[k] / sim, 1) for k in sorted(timer.calls)},
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=10.0, help="sim seconds fed")
+    parser.add_argument("--no-vision", action="store_true", help="leave out vision and images")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    import cv2
+    cv2.setNumThreads(1)
+    out = run(args.seconds, not args.no_vision)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return
+    print(f"one robot's nodes, {out['sim_s']:.1f} sim s, no DDS between them")
+    print("CPU ms per sim s by node:")
+    for k, v in out["cpu_ms_per_sim_s"].items():
+        print(f"  {k:14s} {v:8.2f}")
+    print(f"  {'callbacks':14s} {out['callbacks_ms_per_sim_s']:8.2f}   "
+          f"(whole loop incl. the feeder: {out['process_ms_per_sim_s']:.2f})")
+    print("us per call (calls per sim s):")
+    for k, v in out["us_per_call"].items():
+        print(f"  {k:40s} {v:8.1f}  ({out['calls_per_sim_s'][k]:.0f})")
+
+
+if __name__ == "__main__":
+    main()
