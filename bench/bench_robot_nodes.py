@@ -14,12 +14,15 @@ at the start.
 Each callback's own CPU time (``time.process_time_ns``, the time of the callbacks it triggers
 taken out) is summed per node. Printed: CPU ms per sim second per node and in total, and
 microseconds per call per callback. Messaging through DDS (take, publish to other processes) and
-the executor are not in these figures; bench/bench_match.py measures the whole. Asserts nothing.
+the executor are not in these figures; bench/bench_match.py measures the whole. With ``--digest``
+it also prints a hash of everything published per topic: a change that claims to keep the
+outputs must keep the hashes. Asserts nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -92,15 +95,16 @@ class _Timer:
         return timed
 
 
-def run(seconds: float, vision: bool) -> dict[str, Any]:
+def run(seconds: float, vision: bool, digest: bool = False) -> dict[str, Any]:
     context = Context()
     rclpy.init(context=context)
     timer = _Timer()
     routes: dict[str, list[Callable[[Any], None]]] = defaultdict(list)
+    hashes: dict[str, Any] = {}
     nodes = []
     try:
         start = _path(0.0)
-        for spec in robot_stack(NS, start, vision=vision, play=True):
+        for spec in robot_stack(NS, start, vision=vision, play=True, localize=True):
             node = load_class(spec.cls)(spec.name, namespace=spec.namespace, context=context,
                                         parameter_overrides=spec.parameters)
             nodes.append(node)
@@ -110,10 +114,15 @@ def run(seconds: float, vision: bool) -> dict[str, Any]:
         for node in nodes:
             for pub in node.publishers:
                 def deliver(msg: Any, topic: str = pub.topic_name) -> None:
+                    if digest and topic != "/diagnostics":
+                        hashes.setdefault(topic, hashlib.sha256()).update(repr(msg).encode())
                     for cb in routes.get(topic, ()):
                         cb(msg)
                 pub.publish = deliver
-        return _feed(seconds, vision, routes, timer)
+        out = _feed(seconds, vision, routes, timer)
+        if digest:
+            out["digests"] = {k: v.hexdigest()[:16] for k, v in sorted(hashes.items())}
+        return out
     finally:
         for node in nodes:
             node.destroy_node()
@@ -195,13 +204,17 @@ def _feed(seconds: float, vision: bool, routes: dict[str, list[Callable[[Any], N
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="sim seconds fed")
-    parser.add_argument("--no-vision", action="store_true", help="leave out vision and images")
+    parser.add_argument("--no-vision", action="store_true",
+                        help="leave out vision and images (localization on odometry alone)")
+    parser.add_argument("--digest", action="store_true",
+                        help="print a hash of everything published per topic (to check that a "
+                        "change keeps the outputs; the hashing inflates the timings)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import cv2
     cv2.setNumThreads(1)
-    out = run(args.seconds, not args.no_vision)
+    out = run(args.seconds, not args.no_vision, args.digest)
     if args.json:
         print(json.dumps(out, indent=2))
         return
@@ -211,6 +224,8 @@ def main() -> None:
         print(f"  {k:14s} {v:8.2f}")
     print(f"  {'callbacks':14s} {out['callbacks_ms_per_sim_s']:8.2f}   "
           f"(whole loop incl. the feeder: {out['process_ms_per_sim_s']:.2f})")
+    for k, v in out.get("digests", {}).items():
+        print(f"  digest {k:30s} {v}")
     print("us per call (calls per sim s):")
     for k, v in out["us_per_call"].items():
         print(f"  {k:40s} {v:8.1f}  ({out['calls_per_sim_s'][k]:.0f})")
