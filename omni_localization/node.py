@@ -85,6 +85,9 @@ _ENDS: dict[int, str | None] = {
     int(getattr(FlagObservation, "END_YELLOW", 2)): "BACK",
 }
 _NOT_ESTIMATED = 1e6  # covariance of z, roll, pitch
+#: where the 3x3 x/y/yaw covariance goes in the 6x6 (x y z roll pitch yaw), row by row
+_COV_INDEX = np.array([6 * a + b for a in (0, 1, 5) for b in (0, 1, 5)])
+_NOT_ESTIMATED_INDEX = np.array([14, 21, 28])
 _SUSPEND_AFTER = 3  # vision timeouts in a row before the node stops waiting
 #: the largest odometry motion between two readings taken as motion, m (no robot moves that
 #: far in one odometry period); a larger one is an odometry reset or a bad reading
@@ -420,44 +423,41 @@ class LocalizationNode(OmniNode):
         self._publish_world(msg)
 
     # -- outputs --------------------------------------------------------------------------
-    def _pose_with_cov(self) -> PoseWithCovariance:
-        assert self._fusion is not None
-        x, y, th = self._fusion.pose
-        P = self._fusion.covariance
-        out = PoseWithCovariance()
-        out.pose.position.x, out.pose.position.y = x, y
-        out.pose.orientation = yaw_to_quaternion(th)
-        cov = [0.0] * 36
-        idx = (0, 1, 5)  # x, y, yaw in the 6x6 (x y z roll pitch yaw)
-        for i, a in enumerate(idx):
-            for j, b in enumerate(idx):
-                cov[6 * a + b] = float(P[i, j])
-        cov[14] = cov[21] = cov[28] = _NOT_ESTIMATED
-        out.covariance = cov
+    @staticmethod
+    def _pose_with_cov(pose: Pose, P: np.ndarray) -> PoseWithCovariance:
+        """The estimate as a message: x, y, yaw and their covariance; z, roll, pitch marked not
+        estimated (the 6x6 filled in one numpy assignment, not nine element copies)."""
+        cov = np.zeros(36)
+        cov[_COV_INDEX] = P.ravel()
+        cov[_NOT_ESTIMATED_INDEX] = _NOT_ESTIMATED
+        out = PoseWithCovariance(covariance=cov)
+        out.pose.position.x, out.pose.position.y = pose[0], pose[1]
+        out.pose.orientation = yaw_to_quaternion(pose[2])
         return out
 
-    def _estimate_ok(self) -> bool:
-        """True when the estimate is finite; else (a filter driven to overflow by hostile
-        input) it restarts from the last good pose and nothing is published."""
+    def _estimate(self) -> tuple[Pose, np.ndarray] | None:
+        """The estimate and its covariance when they are finite; else (a filter driven to
+        overflow by hostile input) it restarts from the last good pose and gives None."""
         assert self._fusion is not None
-        if all_finite([*self._fusion.pose, *self._fusion.covariance.ravel()]):
-            self._restart_pose = self._fusion.pose
-            return True
+        pose, P = self._fusion.pose, self._fusion.covariance
+        if all_finite(pose) and bool(np.isfinite(P).all()):
+            self._restart_pose = pose
+            return pose, P
         self.reject("non-finite estimate: filter restarted from the last good pose")
         self._restart_filter(keep_pose=True)
-        return False
+        return None
 
     def _publish_pose(self, odom: Odometry) -> None:
         assert self._fusion is not None and self._odom is not None
-        if not self._estimate_ok():
+        estimate = self._estimate()
+        if estimate is None:
             return
-        msg = PoseWithCovarianceStamped()
+        msg = PoseWithCovarianceStamped(pose=self._pose_with_cov(*estimate))
         msg.header.stamp = odom.header.stamp
         msg.header.frame_id = FIELD_FRAME
-        msg.pose = self._pose_with_cov()
         self._pose_pub.publish(msg)
         if self._tf_pub is not None:
-            x, y, th = self._fusion.pose
+            x, y, th = estimate[0]
             ox, oy, oth = self._odom
             yaw = wrap_angle(th - oth)  # field <- odom: T_field_base * T_odom_base^-1
             c, s = math.cos(yaw), math.sin(yaw)
@@ -469,31 +469,30 @@ class LocalizationNode(OmniNode):
             tf.transform.rotation = yaw_to_quaternion(yaw)
             self._tf_pub.publish(TFMessage(transforms=[tf]))
 
-    def _pose_confidence(self) -> float:
-        assert self._fusion is not None
-        P = self._fusion.covariance
+    @staticmethod
+    def _pose_confidence(P: np.ndarray) -> float:
         sigma = math.sqrt(max(0.0, P[0, 0] + P[1, 1]))
         return 1.0 / (1.0 + sigma / 0.2)  # 0.5 at 0.2 m
 
     def _publish_world(self, obs: VisionObservations) -> None:
-        assert self._fusion is not None
-        if not self._estimate_ok():
+        estimate = self._estimate()
+        if estimate is None:
             return
-        x, y, th = self._fusion.pose
-        P = self._fusion.covariance
-        conf = self._pose_confidence()
-        out = LocalWorld(team=self._team, robot=self._robot, pose=self._pose_with_cov(),
-                         pose_confidence=float(conf))
+        (x, y, th), P = estimate
+        conf = self._pose_confidence(P)
+        out = LocalWorld(team=self._team, robot=self._robot,
+                         pose=self._pose_with_cov(*estimate), pose_confidence=float(conf))
         out.header.stamp = obs.header.stamp
         out.header.frame_id = FIELD_FRAME
         out.velocity.linear.x, out.velocity.linear.y = self._velocity[:2]
         out.velocity.angular.z = self._velocity[2]
         ball: WorldObject | None = None
+        g = self.geometry  # nothing on the carpet is further than its diagonal
+        reach = math.hypot(g.length + 2.0 * g.margin, g.width + 2.0 * g.margin)
+        p_xy = P[:2, :2].tolist()
         for o in obs.objects:
             if not o.has_distance:
                 continue
-            g = self.geometry  # nothing on the carpet is further than its diagonal
-            reach = math.hypot(g.length + 2.0 * g.margin, g.width + 2.0 * g.margin)
             if not (all_finite([o.bearing, o.distance]) and abs(o.bearing) <= math.pi + 1e-9
                     and 0.0 <= o.distance <= reach):
                 self.reject("object with a non-finite or impossible bearing or distance")
@@ -511,9 +510,12 @@ class LocalizationNode(OmniNode):
             w.position.z = self.geometry.ball_radius if kind == WorldObject.BALL else 0.0
             sr = self.angular.distance_sigma(o.distance)
             st = d * math.hypot(self.angular.sigma_bearing, math.sqrt(max(0.0, P[2, 2])))
-            cov = (sr * sr * np.outer(u, u) + st * st * np.outer((-u[1], u[0]), (-u[1], u[0]))
-                   + P[:2, :2])
-            w.covariance = [float(v) for v in cov.reshape(-1)]
+            # sr^2 u u^T + st^2 v v^T + P_xy, v = u turned by 90 deg (range and bearing noise),
+            # element by element: the same floating-point operations as numpy's outer products
+            a, b = sr * sr, st * st
+            v = (-u[1], u[0])
+            w.covariance = [a * (u[i] * u[j]) + b * (v[i] * v[j]) + p_xy[i][j]
+                            for i in (0, 1) for j in (0, 1)]
             if not all_finite([w.position.x, w.position.y, *w.covariance]):
                 self.reject("object sighting with a non-finite position or covariance")
                 continue

@@ -317,6 +317,14 @@ class VisionConfig:
             object.__setattr__(self, name, float(x))
 
 
+def _median(values: list[int]) -> float:
+    """``np.median`` of a few integers (exact: the mean of two integers below 2^52), without
+    numpy's overhead for a handful of values."""
+    v = sorted(values)
+    m = len(v) // 2
+    return float(v[m]) if len(v) % 2 else (v[m - 1] + v[m]) / 2.0
+
+
 # ---- the detector ------------------------------------------------------------------------------
 @dataclass
 class _Frame:
@@ -466,7 +474,7 @@ class VisionDetector:
             distance: float | None = None
             if sum(visible) * 2 > len(visible):
                 # rows whose bottom band is cut by the pixel grid start higher: leave them out
-                med = float(np.median(firsts))
+                med = _median(firsts.tolist())
                 good = firsts[np.abs(firsts - med) <= 1.0]
                 base = float(good.mean()) if good.size else med
                 base_radius = s.radius(base) - 0.5 * s.dr
@@ -490,11 +498,13 @@ class VisionDetector:
         ycol, bcol = y[dense].sum(axis=0), b[dense].sum(axis=0)
         lab = np.where(ycol > bcol, 1, np.where(bcol > ycol, 2, 0))
         runs: list[list[int]] = []  # [label, columns]
-        for k in np.flatnonzero(lab):
-            if runs and runs[-1][0] == lab[k]:
+        for label in lab.tolist():
+            if not label:
+                continue
+            if runs and runs[-1][0] == label:
                 runs[-1][1] += 1
             else:
-                runs.append([int(lab[k]), 1])
+                runs.append([label, 1])
         while len(runs) > 3:
             thin = [i for i, r in enumerate(runs) if r[1] == 1]
             if not thin:

@@ -278,16 +278,17 @@ def circular_runs(flags: np.ndarray) -> list[tuple[int, int]]:
     end (``start + length > len``); the whole array True is one run ``(0, len)``."""
     a = np.asarray(flags, dtype=bool)
     n = a.size
-    if n == 0 or not a.any():
+    if n == 0:
         return []
-    if a.all():
-        return [(0, n)]
     first_false = int(np.argmin(a))
-    r = np.roll(a, -first_false).view(np.int8)
-    d = np.diff(np.concatenate(([0], r, [0])).astype(np.int8))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1)
-    return [((int(s) + first_false) % n, int(e - s)) for s, e in zip(starts, ends, strict=True)]
+    if a[first_false]:
+        return [(0, n)]  # no False: all True
+    # rotated to start at a False, the changes alternate: a run's start, its end, ...
+    r = np.concatenate((a[first_false:], a[:first_false]))
+    d = (np.flatnonzero(r[1:] != r[:-1]) + 1).tolist()
+    if len(d) % 2:
+        d.append(n)  # the last run reaches the end of the rotated array
+    return [((s + first_false) % n, e - s) for s, e in zip(d[0::2], d[1::2], strict=True)]
 
 
 @dataclass(frozen=True)
@@ -344,13 +345,15 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
             i = int(root[i])
         return i
 
-    top, bottom = labels[0], labels[rows - 1]
+    top, bottom = labels[0].tolist(), labels[rows - 1].tolist()
     seam = False
-    for k in np.flatnonzero(top):
+    for k, here in enumerate(top):
+        if not here:
+            continue
         lo, hi = max(0, k - 1), min(cols, k + 2)
         for other in bottom[lo:hi]:
             if other:
-                a, b = find(int(top[k])), find(int(other))
+                a, b = find(here), find(other)
                 if a != b:
                     root[max(a, b)] = min(a, b)
                 seam = True
