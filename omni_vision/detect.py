@@ -424,7 +424,16 @@ class VisionDetector:
         if col < 1:
             return False
         region = bits[np.asarray(rows), max(0, col - 2):col]
-        return bool((np.bitwise_and(region, _FIELD) != 0).any())
+        return bool(np.bitwise_and(region, _FIELD).any())
+
+    @staticmethod
+    def _field_below_each(bits: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """:meth:`_field_below` of each row ``rows[i]`` alone at column ``cols[i]``, at once."""
+        c1, c2 = cols - 1, cols - 2
+        near = (np.bitwise_and(bits[rows, np.maximum(c1, 0)], _FIELD) != 0) & (c1 >= 0)
+        far = (np.bitwise_and(bits[rows, np.maximum(c2, 0)], _FIELD) != 0) & (c2 >= 0)
+        out: np.ndarray = near | far
+        return out
 
     @staticmethod
     def _overlap(a0: float, a1: float, b0: float, b1: float, margin: float) -> bool:
@@ -468,11 +477,10 @@ class VisionDetector:
             core = union[lo:lo + length]
             firsts = core.argmax(axis=1)
             core_rows = rows[lo:lo + length]
-            visible = [self._field_below(f.bits, [int(j)], int(k))
-                       for j, k in zip(core_rows, firsts, strict=True)]
+            visible = self._field_below_each(f.bits, core_rows, firsts)
             base_radius: float | None = None
             distance: float | None = None
-            if sum(visible) * 2 > len(visible):
+            if int(np.count_nonzero(visible)) * 2 > visible.size:
                 # rows whose bottom band is cut by the pixel grid start higher: leave them out
                 med = _median(firsts.tolist())
                 good = firsts[np.abs(firsts - med) <= 1.0]
@@ -750,7 +758,7 @@ class VisionDetector:
         found, labels = blobs(mask, cfg.min_robot_area, cfg.max_regions)
         if not found:
             return []
-        n = int(labels.max()) + 1
+        n = max(max(b.labels) for b in found) + 1  # labels.max() of the blobs, not the grid
         cyan = np.bincount(labels[np.bitwise_and(f.bits, ColourClass.CYAN.bit) != 0],
                            minlength=n)
         magenta = np.bincount(labels[np.bitwise_and(f.bits, ColourClass.MAGENTA.bit) != 0],

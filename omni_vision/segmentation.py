@@ -347,9 +347,8 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
 
     top, bottom = labels[0].tolist(), labels[rows - 1].tolist()
     seam = False
-    for k, here in enumerate(top):
-        if not here:
-            continue
+    for k in np.flatnonzero(labels[0]).tolist():
+        here = top[k]
         lo, hi = max(0, k - 1), min(cols, k + 2)
         for other in bottom[lo:hi]:
             if other:
