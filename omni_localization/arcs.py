@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from omni_kinematics.geometry import wrap_angle
 from omni_localization.sightings import (
@@ -330,7 +331,8 @@ def _nearer_goal(x: float) -> str:
 
 def arc_fix(sightings: Sightings, geometry: FieldGeometry, *, behind: bool = False,
             near: str | None = None, use_sign: bool = True, neighbourhood: float = 0.05,
-            max_spread: float = 0.5) -> ArcSolution | NoFix:
+            max_spread: float = 0.5, located: dict[Any, ArcSolution | NoFix] | None = None
+            ) -> ArcSolution | NoFix:
     """Position and heading of the robot from the goals of one image (5.1.2).
 
     The near goal is ``near`` or else the nearest goal to the fix, found self-consistently: a
@@ -342,29 +344,42 @@ def arc_fix(sightings: Sightings, geometry: FieldGeometry, *, behind: bool = Fal
     the robot behind the near goal's line, in the margin), as seen from behind, where left and
     right swap. Three bearings cannot tell the two cases apart; a fix on the wrong side of the
     line for its assignment is refused.
+
+    ``located``: a dict the caller keeps across calls to remember :func:`locate`'s results by
+    its inputs (:func:`~omni_localization.sensitivity.fix_covariance`: a far goal's post
+    bearings leave the three angles, so the position, as they were).
     """
-    first = _arc_fix(sightings, geometry, behind, near, use_sign, neighbourhood, max_spread)
+    first = _arc_fix(sightings, geometry, behind, near, use_sign, neighbourhood, max_spread,
+                     located)
     if near is not None or not isinstance(first, ArcSolution) or first.angles is None:
         return first
     nearest = _nearer_goal(first.x)
     if nearest == first.angles.near:
         return first
-    second = _arc_fix(sightings, geometry, behind, nearest, use_sign, neighbourhood, max_spread)
+    second = _arc_fix(sightings, geometry, behind, nearest, use_sign, neighbourhood, max_spread,
+                      located)
     if isinstance(second, ArcSolution) and _nearer_goal(second.x) == nearest:
         return second
     return first
 
 
 def _arc_fix(sightings: Sightings, geometry: FieldGeometry, behind: bool, near: str | None,
-             use_sign: bool, neighbourhood: float, max_spread: float) -> ArcSolution | NoFix:
+             use_sign: bool, neighbourhood: float, max_spread: float,
+             located: dict[Any, ArcSolution | NoFix] | None) -> ArcSolution | NoFix:
     angles = observation_angles(sightings, near=near)
     if isinstance(angles, NoFix):
         return angles
     far = "yellow" if angles.near == "blue" else "blue"
     sign = 1.0 if angles.near == "blue" else -1.0  # +1: the near goal line is at +x
     left, right = field_posts(angles.near, geometry, behind=behind)
-    sol = locate(angles, Landmarks(left, right, geometry.goal_centre(far)), use_sign=use_sign,
-                 neighbourhood=neighbourhood, max_spread=max_spread)
+    marks = Landmarks(left, right, geometry.goal_centre(far))
+    key = (angles, marks, use_sign, neighbourhood, max_spread)
+    sol = None if located is None else located.get(key)
+    if sol is None:
+        sol = locate(angles, marks, use_sign=use_sign, neighbourhood=neighbourhood,
+                     max_spread=max_spread)
+        if located is not None:
+            located[key] = sol
     if isinstance(sol, NoFix):
         return sol
     if (sign * (sol.x - sign * geometry.half_length) > 0.0) != behind:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -142,6 +143,7 @@ def fix_covariance(sightings: Sightings, geometry: FieldGeometry, sigma_bearing:
     fix used) held. None where a perturbed fix fails.
     """
     cols = []
+    located: dict[Any, Any] = {}
     for gi, g in enumerate(sightings.goals):
         for name in ("left", "right", "centre"):
             ends = []
@@ -150,7 +152,7 @@ def fix_covariance(sightings: Sightings, geometry: FieldGeometry, sigma_bearing:
                 goals = list(sightings.goals)
                 goals[gi] = moved
                 sol = arc_fix(Sightings(tuple(goals), sightings.flags), geometry, behind=behind,
-                              near=near)
+                              near=near, located=located)
                 if not isinstance(sol, ArcSolution):
                     return None
                 ends.append(np.array([sol.x, sol.y, sol.theta]))

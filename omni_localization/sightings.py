@@ -14,6 +14,7 @@ the yellow goal (-x) the -y post. The goal's *centre* is the middle of its mouth
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -171,8 +172,10 @@ def _bearing_ok(b: float) -> bool:
     return isinstance(b, (int, float)) and math.isfinite(b) and abs(b) <= _BEARING_LIMIT
 
 
+@functools.lru_cache(maxsize=256)
 def check_goal(g: GoalSighting) -> str | None:
-    """None for a possible goal sighting, else what is impossible about it.
+    """None for a possible goal sighting, else what is impossible about it (remembered for the
+    last sightings checked: a fix and its covariance check the same ones a dozen times).
 
     Refused: an unknown goal, a non-finite bearing or one outside [-pi, pi], posts with
     ``left - right`` not in (0, pi) (left must be the larger bearing), a centre bearing outside
