@@ -319,13 +319,13 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
     label image (``cv2.connectedComponentsWithStats``'s)."""
     m = mask if mask.dtype == np.uint8 else mask.astype(np.uint8)
     rows, cols = m.shape
-    if not cv2.countNonZero(m):
-        return [], np.zeros(m.shape, np.int32)
     # Labelled within the bounding box of the mask, widened to even rows and columns: the
     # masks are sparse and the labelling costs per sample of the box (a ball: 150 us of the
     # whole grid, a few us of its box); BBDT works on 2 x 2 blocks, and a box at even
     # coordinates gives the same blocks, so the same labels in the same order, as the grid.
     bx, by, bw, bh = cv2.boundingRect(m)
+    if bw == 0:  # nothing in the mask
+        return [], np.zeros(m.shape, np.int32)
     x0, y0 = bx - bx % 2, by - by % 2
     box = m[y0:by + bh, x0:bx + bw]
     # BBDT (Grana): with statistics several times faster here than OpenCV's default, Spaghetti
