@@ -424,16 +424,16 @@ class LocalizationNode(OmniNode):
 
     # -- outputs --------------------------------------------------------------------------
     @staticmethod
-    def _pose_with_cov(pose: Pose, P: np.ndarray) -> PoseWithCovariance:
-        """The estimate as a message: x, y, yaw and their covariance; z, roll, pitch marked not
-        estimated (the 6x6 filled in one numpy assignment, not nine element copies)."""
+    def _fill_pose(out: PoseWithCovariance, pose: Pose, P: np.ndarray) -> None:
+        """The estimate into a message's (new, unpublished) pose: x, y, yaw and their
+        covariance; z, roll, pitch marked not estimated. Filled in place: a message's
+        constructor builds its sub-messages anyway, a second one would be built for nothing."""
         cov = np.zeros(36)
-        cov[_COV_INDEX] = P.ravel()
+        cov[_COV_INDEX] = P.ravel()  # one numpy assignment, not nine element copies
         cov[_NOT_ESTIMATED_INDEX] = _NOT_ESTIMATED
-        out = PoseWithCovariance(covariance=cov)
+        out.covariance = cov
         out.pose.position.x, out.pose.position.y = pose[0], pose[1]
         out.pose.orientation = yaw_to_quaternion(pose[2])
-        return out
 
     def _estimate(self) -> tuple[Pose, np.ndarray] | None:
         """The estimate and its covariance when they are finite; else (a filter driven to
@@ -452,7 +452,8 @@ class LocalizationNode(OmniNode):
         estimate = self._estimate()
         if estimate is None:
             return
-        msg = PoseWithCovarianceStamped(pose=self._pose_with_cov(*estimate))
+        msg = PoseWithCovarianceStamped()
+        self._fill_pose(msg.pose, *estimate)
         msg.header.stamp = odom.header.stamp
         msg.header.frame_id = FIELD_FRAME
         self._pose_pub.publish(msg)
@@ -480,8 +481,8 @@ class LocalizationNode(OmniNode):
             return
         (x, y, th), P = estimate
         conf = self._pose_confidence(P)
-        out = LocalWorld(team=self._team, robot=self._robot,
-                         pose=self._pose_with_cov(*estimate), pose_confidence=float(conf))
+        out = LocalWorld(team=self._team, robot=self._robot, pose_confidence=float(conf))
+        self._fill_pose(out.pose, *estimate)
         out.header.stamp = obs.header.stamp
         out.header.frame_id = FIELD_FRAME
         out.velocity.linear.x, out.velocity.linear.y = self._velocity[:2]
