@@ -337,12 +337,12 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
         return [], labels
     stats[:, cv2.CC_STAT_LEFT] += x0
     stats[:, cv2.CC_STAT_TOP] += y0
-    root = np.arange(n)
+    root = list(range(n))  # union-find over the labels, in Python ints (numpy scalars: slow)
 
     def find(i: int) -> int:
         while root[i] != i:
             root[i] = root[root[i]]
-            i = int(root[i])
+            i = root[i]
         return i
 
     top, bottom = labels[0].tolist(), labels[rows - 1].tolist()
@@ -359,10 +359,11 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
     if seam:
         for i in range(1, n):
             root[i] = find(i)
+    groups = np.array(root)
     x, y = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
     w, h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
     area = stats[:, cv2.CC_STAT_AREA]
-    group_area = np.bincount(root[1:], weights=area[1:], minlength=n)
+    group_area = np.bincount(groups[1:], weights=area[1:], minlength=n)
     candidates = np.flatnonzero(group_area >= max(1, min_area))
     candidates = candidates[candidates > 0]
     if candidates.size > max_count:
@@ -371,8 +372,9 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
     else:
         candidates = candidates[np.argsort(-group_area[candidates], kind="stable")]
     out: list[Blob] = []
-    for g in candidates:
-        members = np.flatnonzero(root == g)
+    for g in candidates.tolist():
+        # without a seam join every label is its own group
+        members = np.flatnonzero(groups == g) if seam else np.array([g])
         members = members[members > 0]
         col0 = int(x[members].min())
         col1 = int((x[members] + w[members] - 1).max())

@@ -8,6 +8,7 @@ import itertools
 import math
 from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 
@@ -172,6 +173,20 @@ def test_circular_runs_and_blobs_join_across_the_seam() -> None:
     assert (seam.row0, seam.nrows, seam.col0, seam.col1, seam.area) == (17, 6, 4, 6, 12)
     assert seam.rows(20).tolist() == [17, 18, 19, 0, 1, 2]
     assert blobs(np.zeros((5, 5), np.uint8))[0] == []
+
+
+def test_blobs_label_in_the_bounding_box_as_on_the_whole_grid() -> None:
+    """blobs labels only the mask's bounding box (widened to even rows and columns, for BBDT's
+    2 x 2 blocks): its labels must be those of labelling the whole grid, numbers included."""
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        r, c = int(rng.integers(3, 50)), int(rng.integers(3, 40))
+        mask = (rng.random((r, c)) < 0.03).astype(np.uint8)
+        y0, x0 = int(rng.integers(0, r)), int(rng.integers(0, c))
+        mask[y0:y0 + int(rng.integers(1, 9)), x0:x0 + int(rng.integers(1, 9))] = 1
+        _, labels = blobs(mask)
+        _, whole = cv2.connectedComponentsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
+        assert (labels == whole).all()
 
 
 # ---- goals and ball at 20 poses: the MUST SHOW -------------------------------------------------
