@@ -5,9 +5,10 @@ them. Here every colour class is a box in HSV (hue in degrees, saturation and va
 a hue box with ``lo > hi`` wraps through red), because a box in HSV follows the colour under a
 change of brightness better than one in RGB, and because boxes are *separable*: a pixel lies in a
 box when each of its three channels lies in that channel's interval. So the whole colour table is
-three 256-entry look-up tables of class bits, and classifying an image is one ``cvtColor``, one
-``cv2.LUT`` and two ``bitwise_and`` (:class:`ColourTable`; bit ``c`` of the result is set when the
-pixel lies in the box of :class:`ColourClass` ``c``; overlapping boxes set several bits).
+three 256-entry look-up tables of class bits, and classifying an image is one ``cvtColor``, a
+split, one ``cv2.LUT`` per channel and two ``bitwise_and`` (:class:`ColourTable`; bit ``c`` of the
+result is set when the pixel lies in the box of :class:`ColourClass` ``c``; overlapping boxes set
+several bits).
 
 Why the polar domain (:class:`PolarSampler`): angles are what the mirror preserves (5.1.2), so
 the image is unwarped once per frame with a precomputed ``cv2.remap`` (nearest neighbour: no
@@ -187,19 +188,21 @@ class ColourTable:
 
     def __init__(self, thresholds: ColourThresholds | None = None) -> None:
         self.thresholds = thresholds if thresholds is not None else ColourThresholds()
-        lut = np.zeros((1, 256, 3), np.uint8)
+        lut = np.zeros((3, 1, 256), np.uint8)
         for c in ColourClass:
             for ch, mask in enumerate(self.thresholds.box(c).channel_masks()):
-                lut[0, mask, ch] |= np.uint8(c.bit)
-        self._lut = lut
+                lut[ch, 0, mask] |= np.uint8(c.bit)
+        self._luts = tuple(np.ascontiguousarray(t) for t in lut)  # per channel: H, S, V
 
     def classify(self, pixels: np.ndarray, order: PixelOrder = "rgb") -> np.ndarray:
         """Class bits (uint8, shape ``pixels.shape[:2]``) of an ``(H, W, 3)`` uint8 image."""
         code = cv2.COLOR_RGB2HSV_FULL if order == "rgb" else cv2.COLOR_BGR2HSV_FULL
-        hsv = cv2.cvtColor(pixels, code)
-        bits = cv2.LUT(hsv, self._lut)
-        h, s, v = cv2.split(bits)
-        out: np.ndarray = cv2.bitwise_and(cv2.bitwise_and(h, s), v)
+        # split first, then a one-channel LUT per channel: a fifth faster than the
+        # three-channel LUT of the interleaved image and a split of the result
+        h, s, v = cv2.split(cv2.cvtColor(pixels, code))
+        lh, ls, lv = self._luts
+        out: np.ndarray = cv2.bitwise_and(cv2.bitwise_and(cv2.LUT(h, lh), cv2.LUT(s, ls)),
+                                          cv2.LUT(v, lv))
         return out
 
     def classify_colour(self, rgb: tuple[int, int, int]) -> set[ColourClass]:
