@@ -120,11 +120,10 @@ class OdometryNode(OmniNode):
         pose.orientation = yaw_to_quaternion(theta)
         var_xy = 1e-6 + self.params["variance_per_metre"] * self._odo.distance
         var_th = 1e-6 + self.params["variance_per_radian"] * self._odo.rotation
-        cov = [0.0] * 36
+        cov = out.pose.covariance  # the new message's own zeros, filled in place
         cov[0] = cov[7] = var_xy
         cov[14] = cov[21] = cov[28] = 1e6  # z, roll, pitch: not estimated
         cov[35] = var_th
-        out.pose.covariance = cov
         if dt > 0.0:
             # Twist in the child (base_link) frame, REP-105.
             vx, vy = (x - px) / dt, (y - py) / dt
