@@ -1,6 +1,6 @@
 """Goals, corner flags, ball and robots in one omni-camera image (chapter 5.1.2, 5.2, 5.3, 7.1).
 
-Pure numpy/OpenCV, no ROS. :class:`VisionDetector` unwarps and classifies the image in the polar
+Pure numpy/OpenCV, no ROS. :class:`VisionDetector` classifies and unwarps the image into the polar
 domain (``omni_vision.segmentation``: a row is a bearing interval, a column an image radius) and
 extracts, in ``base_link`` (bearings counter-clockwise from the robot's front, in [-pi, pi)):
 
@@ -317,6 +317,14 @@ class VisionConfig:
             object.__setattr__(self, name, float(x))
 
 
+def _median(values: list[int]) -> float:
+    """``np.median`` of a few integers (exact: the mean of two integers below 2^52), without
+    numpy's overhead for a handful of values."""
+    v = sorted(values)
+    m = len(v) // 2
+    return float(v[m]) if len(v) % 2 else (v[m - 1] + v[m]) / 2.0
+
+
 # ---- the detector ------------------------------------------------------------------------------
 @dataclass
 class _Frame:
@@ -350,8 +358,10 @@ class VisionDetector:
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"VisionDetector.detect: a (H, W, 3) uint8 image is needed, got "
                              f"{image.shape} {image.dtype}")
-        polar = self.sampler.unwarp(image)
-        bits = self.table.classify(polar, order)
+        # classified, then unwarped: nearest-neighbour sampling of the class bits is the class
+        # of the sampled pixel, and the image has fewer pixels (57600) than the grid samples
+        # (70560) and one channel to sample instead of three (0.48 -> 0.31 ms a frame)
+        bits = self.sampler.unwarp(self.table.classify(image, order))
         yellow = np.bitwise_and(bits, ColourClass.YELLOW.bit) != 0
         blue = np.bitwise_and(bits, ColourClass.BLUE.bit) != 0
         frame = _Frame(bits, yellow, blue, self._row_counts(yellow), self._row_counts(blue),
@@ -414,7 +424,16 @@ class VisionDetector:
         if col < 1:
             return False
         region = bits[np.asarray(rows), max(0, col - 2):col]
-        return bool((np.bitwise_and(region, _FIELD) != 0).any())
+        return bool(np.bitwise_and(region, _FIELD).any())
+
+    @staticmethod
+    def _field_below_each(bits: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """:meth:`_field_below` of each row ``rows[i]`` alone at column ``cols[i]``, at once."""
+        c1, c2 = cols - 1, cols - 2
+        near = (np.bitwise_and(bits[rows, np.maximum(c1, 0)], _FIELD) != 0) & (c1 >= 0)
+        far = (np.bitwise_and(bits[rows, np.maximum(c2, 0)], _FIELD) != 0) & (c2 >= 0)
+        out: np.ndarray = near | far
+        return out
 
     @staticmethod
     def _overlap(a0: float, a1: float, b0: float, b1: float, margin: float) -> bool:
@@ -458,13 +477,12 @@ class VisionDetector:
             core = union[lo:lo + length]
             firsts = core.argmax(axis=1)
             core_rows = rows[lo:lo + length]
-            visible = [self._field_below(f.bits, [int(j)], int(k))
-                       for j, k in zip(core_rows, firsts, strict=True)]
+            visible = self._field_below_each(f.bits, core_rows, firsts)
             base_radius: float | None = None
             distance: float | None = None
-            if sum(visible) * 2 > len(visible):
+            if int(np.count_nonzero(visible)) * 2 > visible.size:
                 # rows whose bottom band is cut by the pixel grid start higher: leave them out
-                med = float(np.median(firsts))
+                med = _median(firsts.tolist())
                 good = firsts[np.abs(firsts - med) <= 1.0]
                 base = float(good.mean()) if good.size else med
                 base_radius = s.radius(base) - 0.5 * s.dr
@@ -488,11 +506,13 @@ class VisionDetector:
         ycol, bcol = y[dense].sum(axis=0), b[dense].sum(axis=0)
         lab = np.where(ycol > bcol, 1, np.where(bcol > ycol, 2, 0))
         runs: list[list[int]] = []  # [label, columns]
-        for k in np.flatnonzero(lab):
-            if runs and runs[-1][0] == lab[k]:
+        for label in lab.tolist():
+            if not label:
+                continue
+            if runs and runs[-1][0] == label:
                 runs[-1][1] += 1
             else:
-                runs.append([int(lab[k]), 1])
+                runs.append([label, 1])
         while len(runs) > 3:
             thin = [i for i, r in enumerate(runs) if r[1] == 1]
             if not thin:
@@ -738,7 +758,7 @@ class VisionDetector:
         found, labels = blobs(mask, cfg.min_robot_area, cfg.max_regions)
         if not found:
             return []
-        n = int(labels.max()) + 1
+        n = max(max(b.labels) for b in found) + 1  # labels.max() of the blobs, not the grid
         cyan = np.bincount(labels[np.bitwise_and(f.bits, ColourClass.CYAN.bit) != 0],
                            minlength=n)
         magenta = np.bincount(labels[np.bitwise_and(f.bits, ColourClass.MAGENTA.bit) != 0],

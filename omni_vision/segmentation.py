@@ -5,9 +5,10 @@ them. Here every colour class is a box in HSV (hue in degrees, saturation and va
 a hue box with ``lo > hi`` wraps through red), because a box in HSV follows the colour under a
 change of brightness better than one in RGB, and because boxes are *separable*: a pixel lies in a
 box when each of its three channels lies in that channel's interval. So the whole colour table is
-three 256-entry look-up tables of class bits, and classifying an image is one ``cvtColor``, one
-``cv2.LUT`` and two ``bitwise_and`` (:class:`ColourTable`; bit ``c`` of the result is set when the
-pixel lies in the box of :class:`ColourClass` ``c``; overlapping boxes set several bits).
+three 256-entry look-up tables of class bits, and classifying an image is one ``cvtColor``, a
+split, one ``cv2.LUT`` per channel and two ``bitwise_and`` (:class:`ColourTable`; bit ``c`` of the
+result is set when the pixel lies in the box of :class:`ColourClass` ``c``; overlapping boxes set
+several bits).
 
 Why the polar domain (:class:`PolarSampler`): angles are what the mirror preserves (5.1.2), so
 the image is unwarped once per frame with a precomputed ``cv2.remap`` (nearest neighbour: no
@@ -15,9 +16,11 @@ mixed colours at the boundaries, where yellow and magenta would average to orang
 (bearing x radius) grid: row ``j`` is the bearing interval ``[-pi + j db, -pi + (j + 1) db)``,
 column ``k`` the image radius ``radii[k]`` (1 px steps by default), i.e. a fixed elevation and,
 below the horizon, a fixed ground distance. A goal is then an interval of rows, a post edge a
-boundary between rows, an object's lowest pixel its smallest column; and only the mirror's
-annulus is classified (the masked centre and the corners are never looked at). The grid rows
-wrap at the bearing -pi = pi: :func:`circular_runs` and :func:`blobs` join across it.
+boundary between rows, an object's lowest pixel its smallest column; the masked centre and the
+corners are never looked at. The detector classifies the image and unwarps the class bits (the
+same grid as classifying the unwarped image, since the sampling is nearest-neighbour, and
+cheaper: the image has fewer pixels than the grid samples). The grid rows wrap at the bearing
+-pi = pi: :func:`circular_runs` and :func:`blobs` join across it.
 """
 
 from __future__ import annotations
@@ -185,19 +188,21 @@ class ColourTable:
 
     def __init__(self, thresholds: ColourThresholds | None = None) -> None:
         self.thresholds = thresholds if thresholds is not None else ColourThresholds()
-        lut = np.zeros((1, 256, 3), np.uint8)
+        lut = np.zeros((3, 1, 256), np.uint8)
         for c in ColourClass:
             for ch, mask in enumerate(self.thresholds.box(c).channel_masks()):
-                lut[0, mask, ch] |= np.uint8(c.bit)
-        self._lut = lut
+                lut[ch, 0, mask] |= np.uint8(c.bit)
+        self._luts = tuple(np.ascontiguousarray(t) for t in lut)  # per channel: H, S, V
 
     def classify(self, pixels: np.ndarray, order: PixelOrder = "rgb") -> np.ndarray:
         """Class bits (uint8, shape ``pixels.shape[:2]``) of an ``(H, W, 3)`` uint8 image."""
         code = cv2.COLOR_RGB2HSV_FULL if order == "rgb" else cv2.COLOR_BGR2HSV_FULL
-        hsv = cv2.cvtColor(pixels, code)
-        bits = cv2.LUT(hsv, self._lut)
-        h, s, v = cv2.split(bits)
-        out: np.ndarray = cv2.bitwise_and(cv2.bitwise_and(h, s), v)
+        # split first, then a one-channel LUT per channel: a fifth faster than the
+        # three-channel LUT of the interleaved image and a split of the result
+        h, s, v = cv2.split(cv2.cvtColor(pixels, code))
+        lh, ls, lv = self._luts
+        out: np.ndarray = cv2.bitwise_and(cv2.bitwise_and(cv2.LUT(h, lh), cv2.LUT(s, ls)),
+                                          cv2.LUT(v, lv))
         return out
 
     def classify_colour(self, rgb: tuple[int, int, int]) -> set[ColourClass]:
@@ -276,16 +281,17 @@ def circular_runs(flags: np.ndarray) -> list[tuple[int, int]]:
     end (``start + length > len``); the whole array True is one run ``(0, len)``."""
     a = np.asarray(flags, dtype=bool)
     n = a.size
-    if n == 0 or not a.any():
+    if n == 0:
         return []
-    if a.all():
-        return [(0, n)]
     first_false = int(np.argmin(a))
-    r = np.roll(a, -first_false).view(np.int8)
-    d = np.diff(np.concatenate(([0], r, [0])).astype(np.int8))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1)
-    return [((int(s) + first_false) % n, int(e - s)) for s, e in zip(starts, ends, strict=True)]
+    if a[first_false]:
+        return [(0, n)]  # no False: all True
+    # rotated to start at a False, the changes alternate: a run's start, its end, ...
+    r = np.concatenate((a[first_false:], a[:first_false]))
+    d = (np.flatnonzero(r[1:] != r[:-1]) + 1).tolist()
+    if len(d) % 2:
+        d.append(n)  # the last run reaches the end of the rotated array
+    return [((s + first_false) % n, e - s) for s, e in zip(d[0::2], d[1::2], strict=True)]
 
 
 @dataclass(frozen=True)
@@ -315,39 +321,52 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
     least ``min_area`` samples; at most ``max_count``, the largest first. Returns them and the
     label image (``cv2.connectedComponentsWithStats``'s)."""
     m = mask if mask.dtype == np.uint8 else mask.astype(np.uint8)
-    if not cv2.countNonZero(m):
+    rows, cols = m.shape
+    # Labelled within the bounding box of the mask, widened to even rows and columns: the
+    # masks are sparse and the labelling costs per sample of the box (a ball: 150 us of the
+    # whole grid, a few us of its box); BBDT works on 2 x 2 blocks, and a box at even
+    # coordinates gives the same blocks, so the same labels in the same order, as the grid.
+    bx, by, bw, bh = cv2.boundingRect(m)
+    if bw == 0:  # nothing in the mask
         return [], np.zeros(m.shape, np.int32)
+    x0, y0 = bx - bx % 2, by - by % 2
+    box = m[y0:by + bh, x0:bx + bw]
     # BBDT (Grana): with statistics several times faster here than OpenCV's default, Spaghetti
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        m, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    n, sub, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+        box, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    labels = np.zeros(m.shape, np.int32)
+    labels[y0:by + bh, x0:bx + bw] = sub
     if n <= 1:
         return [], labels
-    rows, cols = m.shape
-    root = np.arange(n)
+    stats[:, cv2.CC_STAT_LEFT] += x0
+    stats[:, cv2.CC_STAT_TOP] += y0
+    root = list(range(n))  # union-find over the labels, in Python ints (numpy scalars: slow)
 
     def find(i: int) -> int:
         while root[i] != i:
             root[i] = root[root[i]]
-            i = int(root[i])
+            i = root[i]
         return i
 
-    top, bottom = labels[0], labels[rows - 1]
+    top, bottom = labels[0].tolist(), labels[rows - 1].tolist()
     seam = False
-    for k in np.flatnonzero(top):
+    for k in np.flatnonzero(labels[0]).tolist():
+        here = top[k]
         lo, hi = max(0, k - 1), min(cols, k + 2)
         for other in bottom[lo:hi]:
             if other:
-                a, b = find(int(top[k])), find(int(other))
+                a, b = find(here), find(other)
                 if a != b:
                     root[max(a, b)] = min(a, b)
                 seam = True
     if seam:
         for i in range(1, n):
             root[i] = find(i)
+    groups = np.array(root)
     x, y = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
     w, h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
     area = stats[:, cv2.CC_STAT_AREA]
-    group_area = np.bincount(root[1:], weights=area[1:], minlength=n)
+    group_area = np.bincount(groups[1:], weights=area[1:], minlength=n)
     candidates = np.flatnonzero(group_area >= max(1, min_area))
     candidates = candidates[candidates > 0]
     if candidates.size > max_count:
@@ -356,8 +375,9 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
     else:
         candidates = candidates[np.argsort(-group_area[candidates], kind="stable")]
     out: list[Blob] = []
-    for g in candidates:
-        members = np.flatnonzero(root == g)
+    for g in candidates.tolist():
+        # without a seam join every label is its own group
+        members = np.flatnonzero(groups == g) if seam else np.array([g])
         members = members[members > 0]
         col0 = int(x[members].min())
         col1 = int((x[members] + w[members] - 1).max())
