@@ -316,7 +316,14 @@ def _check_sighting(s: Sighting, what: str, kinds: tuple[ObjectKind, ...]) -> st
         return f"{what}: confidence outside [0, 1]"
     if s.covariance[0] < 0.0 or s.covariance[3] < 0.0:
         return f"{what}: covariance with a negative variance"
+    if max(map(abs, s.covariance)) > MAX_COVARIANCE:
+        return f"{what}: covariance beyond {MAX_COVARIANCE:g} m^2"
     return None
+
+
+#: The largest covariance entry a report may carry, m^2 (a standard deviation of 1 km): beyond
+#: it a sighting is garbage (and its products overflow, a fuzzer found: 5e96 squared raised).
+MAX_COVARIANCE = 1e6
 
 
 _OBSTACLE_KINDS = (ObjectKind.TEAMMATE, ObjectKind.OPPONENT, ObjectKind.UNKNOWN)
@@ -384,6 +391,8 @@ class WorldModelConstructor:
             return f"report of {report.robot} has a non-finite pose, velocity or covariance"
         if not 0.0 <= report.pose_confidence <= 1.0:
             return f"report of {report.robot}: pose confidence outside [0, 1]"
+        if max(map(abs, report.pose_covariance)) > MAX_COVARIANCE:
+            return f"report of {report.robot}: pose covariance beyond {MAX_COVARIANCE:g}"
         if report.ball is not None:
             reason = _check_sighting(report.ball, f"ball of {report.robot}", (ObjectKind.BALL,))
             if reason:
@@ -497,7 +506,7 @@ class WorldModelConstructor:
             reported = (c[0], 0.5 * (c[1] + c[2]), c[3])
             add = max(0.0, sigma * sigma - sym_min_eigenvalue(reported)) + grow
             r_geom = (reported[0] + add, reported[1], reported[2] + add)
-            if not r_geom[0] * r_geom[2] - r_geom[1] ** 2 > 0.0:
+            if not r_geom[0] * r_geom[2] - r_geom[1] * r_geom[1] > 0.0:
                 self.stats["singular covariance"] += 1
                 continue
             seen = _Seen(s.x, s.y, r_geom, sym_scale(r_geom, 1.0 / s.confidence), s.confidence,

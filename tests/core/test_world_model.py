@@ -355,6 +355,10 @@ def _garbage() -> list[Report]:
         dataclasses.replace(good, obstacles=(seen(2.0, 0.0, confidence=-0.1),)),
         dataclasses.replace(good, obstacles=(seen(2.0, 0.0, ObjectKind.BALL),)),
         dataclasses.replace(good, obstacles=(Sighting(OPP, 2.0, 0.0, (-1.0, 0, 0, 1.0)),)),
+        # finite but huge (the fuzzer's 5e96: its square overflowed a float power)
+        dataclasses.replace(good, ball=Sighting(ObjectKind.BALL, 1.0, 0.0,
+                                                (5e96, 1e200, 1e200, 5e96))),
+        dataclasses.replace(good, pose_covariance=(1e300,) * 9),
     ]
 
 
