@@ -22,7 +22,10 @@ How (polar rendering; ``python bench/bench_camera.py`` measures it):
    has taken the sample (a depth buffer per polar sample): exact occlusion, since in one row
    every object is a single surface at one distance. (An earlier version painted all objects
    over all rows in painter's order: the same images, measured pixel for pixel, at a third more
-   CPU.) Goals are boxes:
+   CPU.) The rows of all objects are computed in one pass of numpy calls and the samples they
+   cover resolved together (the nearest per sample by ``np.minimum.at``): one object at a time,
+   numpy's call overhead cost 0.9 ms an image, against 0.4 ms now, the same images pixel for
+   pixel (1,500 scenes compared). Goals are boxes:
    a back wall and two side walls (goal colour inside, ``goal_outside`` outside; no roof: it is
    above the viewpoint), two posts (cylinders) and a crossbar, all in the goal colour; corner
    flags are cylinders with three equal bands (``FieldGeometry.flags()``, bottom to top); robots
@@ -47,7 +50,6 @@ smooths edges by one sample).
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
@@ -201,9 +203,9 @@ class OmniCameraRenderer:
         radii = m.rho_min + (np.arange(self._nr) + 0.5) * self._dr
         self._elev = m.radius_to_elevation_array(radii)
         self._tan = np.tan(self._elev)
-        self._elev_list = self._elev.tolist()  # for bisect: a tenth of searchsorted's cost
         self._nground = int(np.count_nonzero(self._elev < 0.0))
         bearings = -math.pi + np.arange(self._nb) * self._db
+        self._all_rows = np.arange(self._nb)
         self._cb = np.cos(bearings)
         self._sb = np.sin(bearings)
         dist = m.focus_height / np.tan(-self._elev[:self._nground])
@@ -215,6 +217,7 @@ class OmniCameraRenderer:
         self._polar[:, 0] = pal.mask
         self._polar[:, -1] = pal.mask
         self._scene = self._polar[:self._nb, 1:self._nr + 1]
+        self._polar_items = self._polar.view("V3").reshape(-1)  # a view: one item per sample
         self._outside = tuple(float(c) for c in pal.outside)
         self._texture, self._x0, self._y0 = self._rasterise(field, pal, self._res)
 
@@ -231,13 +234,11 @@ class OmniCameraRenderer:
         self._interp = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
 
         self._build_static(field, pal)
-        self._team = {"cyan": _rgb(pal.cyan), "magenta": _rgb(pal.magenta)}
-        self._robot_rgb = _rgb(pal.robot)
-        self._ball_rgb = _rgb(pal.ball)
         self._background = _rgb(pal.background)
         self._wx = np.empty(self._nb)
         self._wy = np.empty(self._nb)
-        self._depth = np.empty((self._nb, self._nr))  # per polar sample, of what covers it
+        # per polar sample (row-major), the depth of what covers it: inf between renders
+        self._depth = np.full(self._nb * self._nr, math.inf)
 
         self._npix = m.height * m.width * 3
         self._noise: tuple[np.ndarray, np.ndarray] | None = None
@@ -278,18 +279,26 @@ class OmniCameraRenderer:
         return tex, x0, y0
 
     def _build_static(self, f: FieldGeometry, pal: Palette) -> None:
-        """Flags and goal posts as cylinders, goal walls and crossbars as vertical rectangles."""
-        Edges = tuple[float, float, float] | None
-        cyl: list[tuple[float, float, float, float, Edges, np.ndarray]] = []
+        """Flags and goal posts as cylinders, goal walls and crossbars as vertical rectangles;
+        the colour table of all objects (a banded object has four entries, bottom to top)."""
+        table: list[RGB] = []
+
+        def colours(*rgb: RGB) -> int:
+            table.extend(rgb)
+            return len(table) - len(rgb)
+
+        inf = math.inf
+        Edges = tuple[float, float, float]
+        cyl: list[tuple[float, float, float, float, Edges, int]] = []
         for flag in f.flags():
             band = f.flag_height / 3.0
             bands = [getattr(pal, c) for c in flag.bands]
             cyl.append((flag.x, flag.y, f.flag_radius, f.flag_height,
-                        (band, 2.0 * band, math.inf), np.array([*bands, bands[-1]], np.uint8)))
+                        (band, 2.0 * band, inf), colours(*bands, bands[-1])))
         walls: list[tuple[Any, ...]] = []
-        outside = _rgb(pal.goal_outside)
+        outside = colours(pal.goal_outside)
         for goal in ("yellow", "blue"):
-            colour = _rgb(getattr(pal, goal))
+            colour = colours(getattr(pal, goal))
             gx, _ = f.goal_centre(goal)
             back = gx + math.copysign(f.goal_depth, gx)
             hw, h = f.goal_width / 2.0, f.goal_height
@@ -302,9 +311,13 @@ class OmniCameraRenderer:
             walls.append((p1x, p1y, p2x - p1x, p2y - p1y, h - 2.0 * f.post_radius, h, ix, 0.0,
                           colour, colour))  # the crossbar: goal colour from both sides
             for x, y in ((p1x, p1y), (p2x, p2y)):
-                cyl.append((x, y, f.post_radius, h, None, colour))
+                cyl.append((x, y, f.post_radius, h, (inf, inf, inf), colour))
         self._static_cyl = cyl
         self._walls = walls
+        self._robot_colour = {team: colours(pal.robot, getattr(pal, team), pal.robot, pal.robot)
+                              for team in ("cyan", "magenta")}
+        self._ball_colour = colours(pal.ball)
+        self._colour_items = np.array(table, np.uint8).view("V3").reshape(-1)
 
     # ---- rendering -----------------------------------------------------------------------
     def render(self, pose: Sequence[float], robots: Sequence[RobotDisc] = (),
@@ -330,7 +343,6 @@ class OmniCameraRenderer:
         # world directions of the bearing rows
         np.subtract(c * self._cb, s * self._sb, out=self._wx)
         np.add(s * self._cb, c * self._sb, out=self._wy)
-        self._depth.fill(math.inf)
         self._objects(px, py, th, robots, bxyz)
         self._polar[self._nb] = self._polar[0]
         img = cv2.remap(self._polar, self._map1, self._map2, self._interp)
@@ -341,122 +353,157 @@ class OmniCameraRenderer:
             cv2.subtract(img, down[off:off + self._npix].reshape(img.shape), dst=img)
         return img
 
-    def _window(self, lo: float, hi: float) -> slice | np.ndarray:
-        """Bearing rows whose rays lie in ``[lo, hi]`` (robot frame, rad, any turn), with one row
-        of margin each side (the hit tests decide exactly within it): a slice, or the row
-        indices when the window wraps through the bearing -pi = pi."""
+    def _window(self, lo: float, hi: float) -> np.ndarray:
+        """Indices of the bearing rows whose rays lie in ``[lo, hi]`` (robot frame, rad, any
+        turn), with one row of margin each side (the hit tests decide exactly within it),
+        wrapping through the bearing -pi = pi."""
         j0 = math.floor((lo + math.pi) / self._db) - 1
         n = math.ceil((hi + math.pi) / self._db) + 2 - j0
         if n >= self._nb:
-            return slice(0, self._nb)
+            return self._all_rows
         j0 %= self._nb
         if j0 + n <= self._nb:
-            return slice(j0, j0 + n)
+            return self._all_rows[j0:j0 + n]
         return np.arange(j0, j0 + n) % self._nb
 
     def _objects(self, px: float, py: float, th: float, robots: Sequence[RobotDisc],
                  ball: tuple[float, ...] | None) -> None:
         """Every object into the scene, each only over the bearing rows it can cover: per row
         the distance t where the ray meets it, its depth (the ray's first contact; inf: the ray
-        misses it) and the height range [z0, z1] it covers at t (see :meth:`_fill`)."""
-        h_f = self.mirror.focus_height
-        dark = self._robot_rgb
-        cylinders = [*self._static_cyl,
-                     *((r.x, r.y, r.radius, r.height,
-                        (r.height - MARKER_GAP - MARKER_HEIGHT, r.height - MARKER_GAP, r.height),
-                        np.stack([dark, self._team[r.team], dark, dark])) for r in robots)]
-        with np.errstate(all="ignore"):  # misses: their depth is inf, the rest is not used
-            for cx, cy, radius, height, edges, tab in cylinders:  # flags, posts, robots
-                ox, oy = cx - px, cy - py
-                dist = math.hypot(ox, oy)
-                if dist <= radius:  # the camera's own robot
-                    continue
-                b, half = math.atan2(oy, ox) - th, math.asin(radius / dist)
-                rows = self._window(b - half, b + half)
-                wx, wy = self._wx[rows], self._wy[rows]
-                proj = ox * wx + oy * wy
-                perp = ox * wy - oy * wx
-                disc = radius * radius - perp * perp
-                chord = np.sqrt(np.maximum(disc, 0.0))
-                t = proj - chord
-                hit = (disc >= 0.0) & (t > 0.0)
-                # a top below the viewpoint is seen as a cap up to where the ray leaves it
-                z1: np.ndarray | float = height if height >= h_f \
-                    else h_f - t * (h_f - height) / (proj + chord)
-                self._fill(rows, hit, t, t, 0.0, z1, edges, tab)
-            for ax, ay, ex, ey, z0, z1, ix, iy, rgb_in, rgb_out in self._walls:  # goals
-                ax, ay, ix, iy = ax - px, ay - py, ix - px, iy - py
-                a = math.atan2(ay, ax) - th
-                turn = math.remainder(math.atan2(ay + ey, ax + ex) - th - a, 2.0 * math.pi)
-                rows = self._window(a + min(0.0, turn), a + max(0.0, turn))
-                wx, wy = self._wx[rows], self._wy[rows]
-                den = wx * ey - wy * ex
-                cam_side = ax * ey - ay * ex
-                t = cam_side / den
-                along = (ax * wy - ay * wx) / den
-                hit = (t > 0.0) & (along >= 0.0) & (along <= 1.0)
-                inside = (ex * (iy - ay) - ey * (ix - ax)) * cam_side > 0.0
-                self._fill(rows, hit, t, t, z0, z1, None, rgb_in if inside else rgb_out)
-            if ball is not None:
-                R = self.field.ball_radius
-                bx, by, dz = ball[0] - px, ball[1] - py, ball[2] - h_f
-                dist = math.hypot(bx, by)
-                if dist <= R:
-                    return
-                b, half = math.atan2(by, bx) - th, math.asin(R / dist)
-                rows = self._window(b - half, b + half)
-                wx, wy = self._wx[rows], self._wy[rows]
-                t0 = bx * wx + by * wy
-                perp = bx * wy - by * wx
-                rho = np.sqrt(np.maximum(R * R - perp * perp, 0.0))
-                hit = (rho > 0.0) & (t0 > 0.0)
-                # the section of the sphere in a row's vertical plane is a circle of radius
-                # rho at (t0, dz): the elevations within asin(rho / |centre|) of its centre's
-                centre = np.arctan2(dz, t0)
-                half_e = np.arcsin(np.minimum(rho / np.hypot(t0, dz), 1.0))
-                lim = math.pi / 2.0 - 1e-6
-                self._fill(rows, hit, t0, t0 - rho,
-                           h_f + t0 * np.tan(np.clip(centre - half_e, -lim, lim)),
-                           h_f + t0 * np.tan(np.clip(centre + half_e, -lim, lim)), None,
-                           self._ball_rgb)
+        misses it) and the height range [z0, z1] it covers at t (see :meth:`_fill`).
 
-    def _fill(self, rows: slice | np.ndarray, hit: np.ndarray, t: np.ndarray,
-              depth: np.ndarray, z0: np.ndarray | float, z1: np.ndarray | float,
-              edges: tuple[float, float, float] | None, colours: np.ndarray) -> None:
-        """One object over ``rows`` (those where ``hit``): the samples of each row whose ray
-        height ``focus_height + t tan(elevation)`` lies in [z0, z1] and that no nearer object
-        has taken (a depth buffer per polar sample: exact occlusion, since in one row every
-        object is a single surface at one distance). ``colours``: one RGB, or four band colours
-        (bottom to top) split at the heights ``edges``. ``z0``, ``z1``: per row, or one for
-        all."""
+        The rows of all objects are computed together, one numpy call per step for all the
+        cylinders, one for all the walls (per object, as before, they cost more in numpy call
+        overhead than in arithmetic: 1.0 ms of an image, measured)."""
+        h_f = self.mirror.focus_height
+        rows: list[np.ndarray] = []
+        # cylinders (flags, posts, robots): per object x, y, r^2, height, h_f - height,
+        # band edges, first colour in the colour table
+        cyl: list[tuple[float, ...]] = []
+        robot_cyl = ((r.x, r.y, r.radius, r.height,
+                      (r.height - MARKER_GAP - MARKER_HEIGHT, r.height - MARKER_GAP, r.height),
+                      self._robot_colour[r.team]) for r in robots)
+        for cx, cy, radius, height, edges, colour in (*self._static_cyl, *robot_cyl):
+            ox, oy = cx - px, cy - py
+            dist = math.hypot(ox, oy)
+            if dist <= radius:  # the camera's own robot
+                continue
+            b, half = math.atan2(oy, ox) - th, math.asin(radius / dist)
+            rows.append(self._window(b - half, b + half))
+            cyl.append((ox, oy, radius * radius, height, h_f - height, *edges, colour))
+        walls: list[tuple[float, ...]] = []
+        for ax, ay, ex, ey, z0, z1, ix, iy, colour_in, colour_out in self._walls:  # goals
+            ax, ay, ix, iy = ax - px, ay - py, ix - px, iy - py
+            a = math.atan2(ay, ax) - th
+            turn = math.remainder(math.atan2(ay + ey, ax + ex) - th - a, 2.0 * math.pi)
+            rows.append(self._window(a + min(0.0, turn), a + max(0.0, turn)))
+            cam_side = ax * ey - ay * ex
+            inside = (ex * (iy - ay) - ey * (ix - ax)) * cam_side > 0.0
+            walls.append((ax, ay, ex, ey, cam_side, z0, z1, colour_in if inside else colour_out))
+        nc = len(cyl)
+        lens = np.array([len(r) for r in rows])
+        idx = np.concatenate(rows)
+        wx, wy = self._wx[idx], self._wy[idx]
+        nci = int(lens[:nc].sum())
+        inf = math.inf
+        with np.errstate(all="ignore"):  # misses: their depth is inf, the rest is not used
+            c = np.repeat(np.array(cyl).reshape(-1, 9), lens[:nc], axis=0).T
+            cwx, cwy = wx[:nci], wy[:nci]
+            proj = c[0] * cwx + c[1] * cwy
+            perp = c[0] * cwy - c[1] * cwx
+            disc = c[2] - perp * perp
+            chord = np.sqrt(np.maximum(disc, 0.0))
+            t_c = proj - chord
+            hit_c = (disc >= 0.0) & (t_c > 0.0)
+            # a top below the viewpoint is seen as a cap up to where the ray leaves it
+            z1_c = np.where(c[3] >= h_f, c[3], h_f - t_c * c[4] / (proj + chord))
+            w = np.repeat(np.array(walls).reshape(-1, 8), lens[nc:], axis=0).T
+            wwx, wwy = wx[nci:], wy[nci:]
+            den = wwx * w[3] - wwy * w[2]
+            t_w = w[4] / den
+            along = (w[0] * wwy - w[1] * wwx) / den
+            hit_w = (t_w > 0.0) & (along >= 0.0) & (along <= 1.0)
+            parts = [(idx, np.concatenate((t_c, t_w)), None, np.concatenate((
+                np.zeros(nci), w[5])), np.concatenate((z1_c, w[6])),
+                np.concatenate((hit_c, hit_w)), np.concatenate((c[5], np.full(len(t_w), inf))),
+                np.concatenate((c[6], np.full(len(t_w), inf))),
+                np.concatenate((c[7], np.full(len(t_w), inf))),
+                np.concatenate((c[8], w[7])), np.repeat(np.arange(len(rows)), lens))]
+            if ball is not None:
+                parts.append(self._ball_rows(px, py, th, ball, len(rows)))
+            self._fill(parts)
+
+    def _ball_rows(self, px: float, py: float, th: float, ball: tuple[float, ...],
+                   obj: int) -> tuple[Any, ...]:
+        """The ball's rows for :meth:`_fill` (a sphere: exact silhouette), or none."""
+        h_f = self.mirror.focus_height
+        R = self.field.ball_radius
+        bx, by, dz = ball[0] - px, ball[1] - py, ball[2] - h_f
+        dist = math.hypot(bx, by)
+        if dist <= R:
+            rows = np.zeros(0, np.intp)
+        else:
+            b, half = math.atan2(by, bx) - th, math.asin(R / dist)
+            rows = self._window(b - half, b + half)
+        wx, wy = self._wx[rows], self._wy[rows]
+        t0 = bx * wx + by * wy
+        perp = bx * wy - by * wx
+        rho = np.sqrt(np.maximum(R * R - perp * perp, 0.0))
+        hit = (rho > 0.0) & (t0 > 0.0)
+        # the section of the sphere in a row's vertical plane is a circle of radius rho at
+        # (t0, dz): the elevations within asin(rho / |centre|) of its centre's
+        centre = np.arctan2(dz, t0)
+        half_e = np.arcsin(np.minimum(rho / np.hypot(t0, dz), 1.0))
+        lim = math.pi / 2.0 - 1e-6
+        n = len(rows)
+        never = np.full(n, math.inf)
+        return (rows, t0, t0 - rho, h_f + t0 * np.tan(np.clip(centre - half_e, -lim, lim)),
+                h_f + t0 * np.tan(np.clip(centre + half_e, -lim, lim)), hit, never, never, never,
+                np.full(n, float(self._ball_colour)), np.full(n, obj))
+
+    def _fill(self, parts: Sequence[tuple[Any, ...]]) -> None:
+        """Objects into the scene from their rows: per row its bearing row index, t, depth (None:
+        t), the height range [z0, z1], whether the ray meets it, three band edges (inf: one
+        colour), its first colour in the colour table and the object's index.
+
+        A sample of a row is covered by an object if its ray height ``focus_height + t
+        tan(elevation)`` lies in [z0, z1] and its elevation within the object's range over the
+        rows it meets; of the objects covering it, the nearest (least depth; on a tie the first)
+        paints it: exact occlusion, since in one row every object is a single surface at one
+        distance. A band edge splits the colours: above the i-th edge is colour i + 1."""
+        cols = [np.concatenate([p[i] if p[i] is not None else p[1] for p in parts])
+                for i in range(11)]
+        row, t, depth, z0, z1, hit, e0, e1, e2, colour, obj = cols
         if not hit.any():
             return
         h_f = self.mirror.focus_height
-        th = t[hit]
-        lo = np.arctan2((z0[hit] if isinstance(z0, np.ndarray) else z0) - h_f, th).min()
-        hi = np.arctan2((z1[hit] if isinstance(z1, np.ndarray) else z1) - h_f, th).max()
-        k0, k1 = self._rows(float(lo), float(hi))
-        if k1 <= k0:
-            return
-        depth = np.where(hit, depth, math.inf)
-        z = h_f + t[:, None] * self._tan[None, k0:k1]
-        near = self._depth[rows, k0:k1]  # a view, unless the rows wrap
-        cover = depth[:, None] < near
-        cover &= z >= (z0[:, None] if isinstance(z0, np.ndarray) else z0)
-        cover &= z <= (z1[:, None] if isinstance(z1, np.ndarray) else z1)
-        block = self._scene[rows, k0:k1]
-        if edges is None:
-            block[cover] = colours
-        else:
-            band = (z > edges[0]).astype(np.intp)
-            band += z > edges[1]
-            band += z > edges[2]
-            np.copyto(block, colours[band], where=cover[..., None])
-        np.copyto(near, depth[:, None], where=cover)
-        if not isinstance(rows, slice):
-            self._scene[rows, k0:k1] = block
-            self._depth[rows, k0:k1] = near
-
-    def _rows(self, lo: float, hi: float) -> tuple[int, int]:
-        """Radius-column range [k0, k1) of the polar samples with elevations in [lo, hi]."""
-        return bisect.bisect_left(self._elev_list, lo), bisect.bisect_right(self._elev_list, hi)
+        inf = math.inf
+        # each object's elevation range over the rows it meets: its radius columns [k0, k1)
+        starts = np.flatnonzero(np.r_[True, obj[1:] != obj[:-1]])
+        lo = np.minimum.reduceat(np.where(hit, np.arctan2(z0 - h_f, t), inf), starts)
+        hi = np.maximum.reduceat(np.where(hit, np.arctan2(z1 - h_f, t), -inf), starts)
+        k0 = np.searchsorted(self._elev, lo, "left")
+        k1 = np.searchsorted(self._elev, hi, "right")
+        span = np.repeat(np.maximum(k1 - k0, 0), np.diff(np.r_[starts, len(obj)]))
+        k0 = np.repeat(k0, np.diff(np.r_[starts, len(obj)]))
+        n = np.where(hit, span, 0)
+        pair = np.repeat(np.arange(len(n)), n)
+        k = np.arange(len(pair)) - np.repeat(np.cumsum(n) - n - k0, n)
+        z = h_f + t[pair] * self._tan[k]
+        cover = (z >= z0[pair]) & (z <= z1[pair])
+        pair, k, z = pair[cover], k[cover], z[cover]
+        flat = row[pair] * self._nr + k
+        d = depth[pair]
+        best = self._depth
+        np.minimum.at(best, flat, d)
+        win = d == best[flat]
+        best[flat] = inf
+        pair, k, z = pair[win], k[win], z[win]
+        band = (z > e0[pair]).astype(np.intp)
+        band += z > e1[pair]
+        band += z > e2[pair]
+        index = colour[pair].astype(np.intp) + band
+        # into the polar buffer as one 3-byte item per sample (a third of the cost of a 2-D
+        # index of the RGB scene); on a tie of depths the first object wins: written last
+        at = row[pair] * (self._nr + 2) + (k + 1)
+        self._polar_items[at[::-1]] = self._colour_items[index[::-1]]
