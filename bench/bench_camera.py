@@ -2,10 +2,13 @@
 CPU time of eight cameras at 30 Hz per simulated second (targets: < 2 ms an image, < 0.5 s of a
 core per simulated second, i.e. 240 images in under 0.5 s). Prints figures, asserts nothing.
 
-    python bench/bench_camera.py [--seconds 3] [--json]
+    python bench/bench_camera.py [--seconds 3] [--opencv-threads 1] [--json]
 
 The scene is a match: four cyan and four magenta robots moving on the field, the ball rolling;
 every robot renders its own camera each 1/30 s (the other seven robots and the ball in view).
+OpenCV runs ``--opencv-threads`` worker threads (1, as the sim bridge's default; 0: OpenCV's
+default, one per core): the CPU figures are the process's, all threads, the wall figures include
+other load on the machine.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import json
 import math
 import time
 
+import cv2
 import numpy as np
 
 from omni_runtime.field import FieldGeometry
@@ -84,14 +88,18 @@ def measure(seconds: float, seed: int = 1) -> dict[str, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="simulated seconds to render")
+    parser.add_argument("--opencv-threads", type=int, default=1,
+                        help="OpenCV worker threads (0: OpenCV's default)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    cv2.setNumThreads(args.opencv_threads or -1)
     f = measure(args.seconds)
     if args.json:
         print(json.dumps(f))
         return 0
     print(f"omni-camera renderer, {f['width']:.0f} x {f['height']:.0f} px, {CAMERAS} cameras at "
-          f"{RATE:.0f} Hz, {args.seconds:g} simulated s (set-up {f['setup_ms']:.0f} ms); "
+          f"{RATE:.0f} Hz, {args.seconds:g} simulated s (set-up {f['setup_ms']:.0f} ms), "
+          f"{cv2.getNumThreads()} OpenCV threads; "
           "wall times include other load on the machine, CPU times do not")
     for name, label in (("match", "match (7 robots + ball in view)"),
                         ("empty", "empty field"),
