@@ -11,7 +11,11 @@ stacks (cyan the full role table, magenta the baseline), eight omni-cameras, loc
 for every descendant process of this one (the supervisor's children and anything they start) and
 keeps, per process, the newest ``utime + stime`` (``/proc/<pid>/stat``), ``VmHWM`` and the
 process group from its command line (``--group NAME``: ``sim``, ``cyan/r1``, ``cyan/central``
-..., or the node name in ``per-node``). This process's own CPU (the match observer) is counted as
+..., or the node name in ``per-node``). This process's own CPU is counted as ``observer`` (the
+match runner: its observer node, DDS threads, supervisor and progress line), but for the CPU
+the sampling itself takes (timed with ``time.thread_time``, in whichever thread samples), counted
+as ``bench`` and left out of the total: it measures the match, it is not part of it. The
+sim-time probe below (its loop, its DDS participant: one message a sim second) stays in
 ``observer``.
 
 Printed per grouping, as figures (no assertions):
@@ -21,10 +25,10 @@ Printed per grouping, as figures (no assertions):
 * CPU s per sim s per process kind (``sim``, ``robot`` = the 8 robot processes summed, ``team`` =
   both teams' central processes, ``observer`` = this process) and in total; in ``per-node`` the
   kinds are the node names (``vision``, ``localization`` ...) summed over robots; ``single`` has
-  one process. Two figures: ``steady``, between the first referee state after ``--warmup`` s of
-  sim time and the last one (a probe on ``/referee/state``, once a sim second, snapshots the
-  CPU counters), and ``all``, the whole run with start-up (imports, discovery, the bridge's start
-  settle) and shut-down.
+  one process; ``bench`` as above. Two figures: ``steady``, between the first referee state
+  after ``--warmup`` s of sim time and the last one (a probe on ``/referee/state``, once a sim
+  second, snapshots the CPU counters), and ``all``, the whole run with start-up (imports,
+  discovery, the bridge's start settle) and shut-down.
 * peak memory: the largest sum of the descendants' resident sizes (``VmRSS``) seen at one sample
   (the whole match's peak, to the sampling interval), and the sum of every process's own peak
   (``VmHWM``), an upper bound.
@@ -38,6 +42,7 @@ import os
 import re
 import sys
 import threading
+import time
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +55,7 @@ from omni_bringup.launcher import GROUPINGS
 _TICK = os.sysconf("SC_CLK_TCK")
 _GROUP = re.compile(r"--group\x00([^\x00]+)")
 OBSERVER = "observer"
+BENCH = "bench"
 
 
 @dataclass
@@ -76,21 +82,31 @@ class ProcessSampler:
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
     _own0: float = field(default_factory=_own_cpu)
+    #: CPU s the sampling took so far
+    bench_cpu: float = 0.0
 
     @staticmethod
-    def _descendants() -> list[int]:
-        kids: dict[int, list[int]] = defaultdict(list)
-        for entry in os.listdir("/proc"):
-            if entry.isdigit():
-                try:
-                    with open(f"/proc/{entry}/stat", "rb") as f:
-                        stat = f.read()
-                except OSError:
-                    continue
-                kids[int(stat[stat.rindex(b")") + 2:].split()[1])].append(int(entry))
+    def _children(pid: int) -> list[int]:
+        """Child processes of ``pid`` (``/proc/<pid>/task/<tid>/children`` of each thread:
+        a read per thread, where scanning ``/proc`` reads every process of the machine)."""
+        out = []
+        try:
+            tids = os.listdir(f"/proc/{pid}/task")
+        except OSError:
+            return []
+        for tid in tids:
+            try:
+                with open(f"/proc/{pid}/task/{tid}/children", "rb") as f:
+                    out += [int(c) for c in f.read().split()]
+            except OSError:
+                continue
+        return out
+
+    @classmethod
+    def _descendants(cls) -> list[int]:
         out, todo = [], [os.getpid()]
         while todo:
-            for c in kids.get(todo.pop(), []):
+            for c in cls._children(todo.pop()):
                 out.append(c)
                 todo.append(c)
         return out
@@ -113,7 +129,9 @@ class ProcessSampler:
         return total / _TICK
 
     def sample(self) -> dict[str, float]:
-        """Read every descendant now; return the CPU seconds so far per group (and observer)."""
+        """Read every descendant now; return the CPU seconds so far per group (and observer,
+        and bench)."""
+        t0 = time.thread_time()
         with self._lock:
             rss_total = 0
             for pid in self._descendants():
@@ -141,7 +159,9 @@ class ProcessSampler:
             out: dict[str, float] = defaultdict(float)
             for p in self.procs.values():
                 out[p.group] += p.cpu
-            out[OBSERVER] = _own_cpu() - self._own0
+            self.bench_cpu += time.thread_time() - t0
+            out[BENCH] = self.bench_cpu
+            out[OBSERVER] = _own_cpu() - self._own0 - self.bench_cpu
             return dict(out)
 
     def _run(self) -> None:
@@ -203,7 +223,7 @@ class SimTimeProbe:
 
 def _kind(group: str, grouping: str) -> str:
     """The process kind a group belongs to, for the per-kind sums."""
-    if group in (OBSERVER, "sim", "other"):
+    if group in (OBSERVER, BENCH, "sim", "other"):
         return group
     if grouping == "per-node":
         return group.rsplit("/", 1)[-1]  # cyan/r1/vision -> vision
@@ -216,7 +236,7 @@ def _per_kind(cpu: dict[str, float], grouping: str, sim: float) -> dict[str, flo
     out: dict[str, float] = defaultdict(float)
     for group, seconds in cpu.items():
         out[_kind(group, grouping)] += seconds / sim
-    return dict(sorted(out.items())) | {"total": sum(out.values())}
+    return dict(sorted(out.items())) | {"total": sum(v for k, v in out.items() if k != BENCH)}
 
 
 def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: float,
@@ -267,7 +287,8 @@ def _print(r: dict[str, Any]) -> None:
     print(f"  CPU s per sim s     steady ({r['steady_span_s']:.0f} sim s)   whole run")
     for k in whole:
         s = f"{steady[k]:8.3f}" if k in steady else "       -"
-        print(f"    {k:14s}    {s}            {whole[k]:8.3f}")
+        label = "bench (sampling, not in the total)" if k == BENCH else ""
+        print(f"    {k:14s}    {s}            {whole[k]:8.3f}   {label}")
     print(f"  of which in the processes' other threads than the main one (DDS, OpenCV): "
           f"{r['threads_cpu_per_sim_second']:.3f} CPU s / sim s (whole run)")
     print(f"  peak memory: {r['peak_rss_mb']:.0f} MB resident at once (sum of VmRSS), "
