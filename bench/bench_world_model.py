@@ -7,9 +7,10 @@ obstacles) of the issue), all moving (the ball rolling and bouncing off the fiel
 up to 4 m/s, opponents wandering at up to 2 m/s). A sighting's noise grows with its distance from
 the robot (sigma = 0.02 + 0.03 d, seeded Gaussian), and so does its reported covariance.
 One step is :meth:`WorldModelConstructor.step`: checking the four reports, then fusing them
-(association, Kalman filters, confidences, possession). The figure is the mean wall time of a
-step after a warm-up, as microseconds and as a share of one core at the 30 Hz vision rate (the
-target is under 5 %). No assertion on any figure.
+(association, Kalman filters, confidences, possession). The figure is the mean CPU time of a
+step after a warm-up (``time.thread_time``: time other processes take does not count, though a
+busy machine still slows a step), as microseconds and as a share of one core at the 30 Hz
+vision rate (the target is under 5 %). No assertion on any figure.
 """
 
 from __future__ import annotations
@@ -90,9 +91,9 @@ def run(steps: int, seed: int) -> dict[str, float]:
                 ball=_sighting(ObjectKind.BALL, float(ball[0]), float(ball[1]), rx, ry, rng),
                 obstacles=tuple(_sighting(ObjectKind.OPPONENT, float(o[0]), float(o[1]), rx, ry,
                                           rng) for o in opp)))
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         model = wm.step(t, reports)
-        elapsed = time.perf_counter() - t0
+        elapsed = time.thread_time() - t0
         if k < warmup:
             continue
         cost += elapsed
@@ -134,7 +135,7 @@ def main(argv: list[str] | None = None) -> None:
     r = run(args.steps, args.seed)
     print(f"world model fusion, {len(ROBOTS)} reporters x (ball + {N_OPPONENTS} obstacles), "
           f"{int(r['steps'])} steps after warm-up")
-    print(f"  cost:      {r['us_per_step']:.0f} us/step = {r['core_percent_at_30hz']:.2f} % "
+    print(f"  cost:      {r['us_per_step']:.0f} CPU us/step = {r['core_percent_at_30hz']:.2f} % "
           "of a core at 30 Hz (target < 5 %)")
     print(f"  ball:      RMS error {r['ball_rms_m'] * 100:.1f} cm while some robot is within "
           f"reach, known {r['ball_known_share'] * 100:.1f} % of that time "

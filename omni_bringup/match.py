@@ -241,6 +241,9 @@ DEFAULT_DURATION = 45.0
 # 2 cores) a robot's stack took over 2 s for a tick, the tick closed without its command and
 # the game was no longer the same
 LOCKSTEP_TIMEOUT = 10.0
+# wall s between two looks at the match's processes: every round of the observer's loop (one per
+# few messages) cost 11 waitpid calls, 0.03 CPU s per sim s
+POLL_PERIOD = 0.2
 INTERRUPTED = 128 + 2  # the exit code of a match stopped by SIGINT / SIGTERM (its summary printed)
 MODES = ("lockstep", "realtime")
 
@@ -319,6 +322,7 @@ class Observer:
         #: full-length match is 126 000 of them
         self.rows = array("d")
         self._truth_time = 0.0
+        self._truth_order: dict[tuple[tuple[str, str], ...], tuple[int, ...]] = {}
         self.states: list[Any] = []
         self.commands: list[Any] = []
         self.kicks: list[Any] = []
@@ -355,16 +359,22 @@ class Observer:
         return (st.score_cyan, st.score_magenta) if st else (0, 0)
 
     def _on_truth(self, msg: Any) -> None:
-        by_key = {f"{r.team}/{r.robot}": r for r in msg.robots}
-        if any(k not in by_key for k in self.keys):
+        robots = msg.robots
+        names = tuple((r.team, r.robot) for r in robots)
+        order = self._truth_order.get(names)
+        if order is None:  # a new line-up of the robots: where is each of ours
+            by_key = {f"{team}/{robot}": i for i, (team, robot) in enumerate(names)}
+            order = self._truth_order[names] = tuple(by_key.get(k, -1) for k in self.keys)
+        if -1 in order:
             return  # not this match's robots
         t = self._stamp(msg.header.stamp)
         self._truth_time = max(self._truth_time, t)
-        self.rows.extend((t, msg.ball_position.x,
-                          msg.ball_position.y, msg.ball_velocity.x, msg.ball_velocity.y))
-        for k in self.keys:
-            r = by_key[k]
-            self.rows.extend((r.x, r.y, r.theta))
+        p, v = msg.ball_position, msg.ball_velocity
+        row = [t, p.x, p.y, v.x, v.y]
+        for i in order:
+            r = robots[i]
+            row += (r.x, r.y, r.theta)
+        self.rows.extend(row)
         if self._foxglove is not None:
             self._foxglove.truth(msg)
 
@@ -502,12 +512,15 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         return time.monotonic() - first_tick if first_tick is not None else 0.0
 
     interrupted = False  # Ctrl-C (or SIGTERM, see main): the summary of what was played
+    polled = -math.inf
     try:
         try:
             while (seen.sim_time() < duration and not ended() and supervisor.failed is None
                    and time.monotonic() - wall0 < timeout):
                 executor.spin_once(timeout_sec=0.05)
-                supervisor.poll()
+                if time.monotonic() - polled >= POLL_PERIOD:
+                    polled = time.monotonic()
+                    supervisor.poll()
                 if first_tick is None and seen.rows:
                     first_tick = time.monotonic()
                 if bar is not None and seen.states:

@@ -301,7 +301,7 @@ class _Seen:
 
 def _finite(values: Iterable[float]) -> bool:
     try:
-        return all(math.isfinite(v) for v in values)
+        return all(map(math.isfinite, values))  # a third of a generator's cost
     except TypeError:
         return False
 
@@ -394,9 +394,10 @@ class WorldModelConstructor:
                 return reason
         return None
 
-    def add(self, report: Report) -> None:
-        """Queue ``report`` for the next :meth:`fuse`; :class:`ReportError` if it is garbage."""
-        reason = self.check(report)
+    def add(self, report: Report, *, checked: bool = False) -> None:
+        """Queue ``report`` for the next :meth:`fuse`; :class:`ReportError` if it is garbage.
+        ``checked``: :meth:`check` found it usable and no report was added since."""
+        reason = None if checked else self.check(report)
         if reason is not None:
             raise ReportError(reason)
         self._accepted[report.robot] = report.stamp

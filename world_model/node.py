@@ -69,9 +69,10 @@ def _sighting(o: WorldObject, what: str) -> Sighting:
     except ValueError:
         raise ReportError(f"{what} has kind {o.kind}; allowed: BALL (0), TEAMMATE (1), "
                           "OPPONENT (2), UNKNOWN (3)") from None
-    return Sighting(kind=kind, x=float(o.position.x), y=float(o.position.y),
-                    covariance=tuple(float(v) for v in o.covariance),  # type: ignore[arg-type]
-                    confidence=float(o.confidence), z=float(o.position.z))
+    p = o.position
+    return Sighting(kind=kind, x=float(p.x), y=float(p.y),
+                    covariance=tuple(map(float, o.covariance)),  # type: ignore[arg-type]
+                    confidence=float(o.confidence), z=float(p.z))
 
 
 def report_from_msg(msg: LocalWorld) -> Report:
@@ -79,7 +80,7 @@ def report_from_msg(msg: LocalWorld) -> Report:
     pose = msg.pose.pose
     cov = msg.pose.covariance
     q = pose.orientation
-    yaw = (quaternion_to_yaw(q) if all(math.isfinite(v) for v in (q.x, q.y, q.z, q.w))
+    yaw = (quaternion_to_yaw(q) if all(map(math.isfinite, (q.x, q.y, q.z, q.w)))
            else math.nan)
     return Report(
         team=msg.team, robot=msg.robot, stamp=stamp_to_sec(msg.header.stamp),
@@ -255,7 +256,7 @@ class WorldModelNode(OmniNode):
         stamp = _ns(msg.header.stamp)
         if self._pending is not None and stamp > _ns(self._pending):
             self._emit()  # a newer tick began: the pending one goes out with what came
-        self.core.add(report)
+        self.core.add(report, checked=True)  # fusing changed nothing check() looks at
         if self._pending is None and (self._published is None or stamp > self._published):
             self._pending = msg.header.stamp
         if self._pending is not None and self._complete(self._pending):
