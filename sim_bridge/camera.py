@@ -428,13 +428,13 @@ class OmniCameraRenderer:
                 np.concatenate((hit_c, hit_w)), np.concatenate((c[5], np.full(len(t_w), inf))),
                 np.concatenate((c[6], np.full(len(t_w), inf))),
                 np.concatenate((c[7], np.full(len(t_w), inf))),
-                np.concatenate((c[8], w[7])), np.repeat(np.arange(len(rows)), lens))]
+                np.concatenate((c[8], w[7])), lens)]
             if ball is not None:
-                parts.append(self._ball_rows(px, py, th, ball, len(rows)))
+                parts.append(self._ball_rows(px, py, th, ball))
             self._fill(parts)
 
-    def _ball_rows(self, px: float, py: float, th: float, ball: tuple[float, ...],
-                   obj: int) -> tuple[Any, ...]:
+    def _ball_rows(self, px: float, py: float, th: float,
+                   ball: tuple[float, ...]) -> tuple[Any, ...]:
         """The ball's rows for :meth:`_fill` (a sphere: exact silhouette), or none."""
         h_f = self.mirror.focus_height
         R = self.field.ball_radius
@@ -459,12 +459,13 @@ class OmniCameraRenderer:
         never = np.full(n, math.inf)
         return (rows, t0, t0 - rho, h_f + t0 * np.tan(np.clip(centre - half_e, -lim, lim)),
                 h_f + t0 * np.tan(np.clip(centre + half_e, -lim, lim)), hit, never, never, never,
-                np.full(n, float(self._ball_colour)), np.full(n, obj))
+                np.full(n, float(self._ball_colour)), np.array([n]))
 
     def _fill(self, parts: Sequence[tuple[Any, ...]]) -> None:
         """Objects into the scene from their rows: per row its bearing row index, t, depth (None:
         t), the height range [z0, z1], whether the ray meets it, three band edges (inf: one
-        colour), its first colour in the colour table and the object's index.
+        colour), its first colour in the colour table; last, the number of rows per object (the
+        rows of an object are consecutive).
 
         A sample of a row is covered by an object if its ray height ``focus_height + t
         tan(elevation)`` lies in [z0, z1] and its elevation within the object's range over the
@@ -473,19 +474,20 @@ class OmniCameraRenderer:
         distance. A band edge splits the colours: above the i-th edge is colour i + 1."""
         cols = [np.concatenate([p[i] if p[i] is not None else p[1] for p in parts])
                 for i in range(11)]
-        row, t, depth, z0, z1, hit, e0, e1, e2, colour, obj = cols
+        row, t, depth, z0, z1, hit, e0, e1, e2, colour, counts = cols
         if not hit.any():
             return
         h_f = self.mirror.focus_height
         inf = math.inf
         # each object's elevation range over the rows it meets: its radius columns [k0, k1)
-        starts = np.flatnonzero(np.r_[True, obj[1:] != obj[:-1]])
+        counts = counts[counts > 0]  # (reduceat takes no empty ranges)
+        starts = np.cumsum(counts) - counts
         lo = np.minimum.reduceat(np.where(hit, np.arctan2(z0 - h_f, t), inf), starts)
         hi = np.maximum.reduceat(np.where(hit, np.arctan2(z1 - h_f, t), -inf), starts)
         k0 = np.searchsorted(self._elev, lo, "left")
         k1 = np.searchsorted(self._elev, hi, "right")
-        span = np.repeat(np.maximum(k1 - k0, 0), np.diff(np.r_[starts, len(obj)]))
-        k0 = np.repeat(k0, np.diff(np.r_[starts, len(obj)]))
+        span = np.repeat(np.maximum(k1 - k0, 0), counts)
+        k0 = np.repeat(k0, counts)
         n = np.where(hit, span, 0)
         pair = np.repeat(np.arange(len(n)), n)
         k = np.arange(len(pair)) - np.repeat(np.cumsum(n) - n - k0, n)

@@ -193,6 +193,8 @@ class SimBridgeNode(BridgeNode):
         camera_tick = self._camera is not None and due(self.params["camera_rate"])
         robots = {ns: self.world.robot_state(key) for ns, key in self._keys.items()}
         ball = self.world.ball_state()
+        discs = {ns: RobotDisc(s[0], s[1], team="cyan" if ns.startswith("/cyan/") else "magenta")
+                 for ns, s in robots.items()} if camera_tick else {}
         for ns, key in self._keys.items():
             js = JointState(name=["odo1", "odo2", "odo3"],
                             position=list(self.world.encoder_angles(key)))
@@ -205,7 +207,7 @@ class SimBridgeNode(BridgeNode):
                                                    self.params["pose_noise_xy"],
                                                    self.params["pose_noise_theta"], self._rng))
             if camera_tick:
-                self._publish_image(ns, key, stamp, robots, ball)
+                self._publish_image(ns, key, stamp, robots[ns], discs, ball)
                 self._publish_kicker(ns, key, stamp)
         if due(self.params["markers_rate"]):
             self._publish_markers(stamp, robots, ball)
@@ -226,13 +228,11 @@ class SimBridgeNode(BridgeNode):
                             f"{', '.join(sorted(robots))}")
 
     # -- sensors ----------------------------------------------------------------------------
-    def _publish_image(self, ns: str, key: str, stamp: TimeMsg,
-                       robots: Mapping[str, tuple[float, ...]], ball: Sequence[float]) -> None:
+    def _publish_image(self, ns: str, key: str, stamp: TimeMsg, pose: Sequence[float],
+                       discs: Mapping[str, RobotDisc], ball: Sequence[float]) -> None:
         assert self._camera is not None
-        x, y, th = robots[ns][:3]
-        others = [RobotDisc(s[0], s[1], team="cyan" if o.startswith("/cyan/") else "magenta")
-                  for o, s in robots.items() if o != ns]
-        frame = self._camera.render((x, y, th), others, (ball[0], ball[1], ball[2]))
+        others = [d for o, d in discs.items() if o != ns]
+        frame = self._camera.render(pose[:3], others, (ball[0], ball[1], ball[2]))
         msg = Image(height=frame.shape[0], width=frame.shape[1], encoding="rgb8",
                     is_bigendian=0, step=frame.shape[1] * 3)
         msg.header.stamp = stamp
