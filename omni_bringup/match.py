@@ -244,6 +244,10 @@ LOCKSTEP_TIMEOUT = 10.0
 # wall s between two looks at the match's processes: every round of the observer's loop (one per
 # few messages) cost 11 waitpid calls, 0.03 CPU s per sim s
 POLL_PERIOD = 0.2
+# wall s of one round of the observer's loop: it takes everything that arrived meanwhile at once,
+# where a round per message or two cost a wait-set fill and wait each (the observer is off the
+# lockstep path: nothing waits for it); its queues below hold what arrives in that time
+OBSERVER_PERIOD = 0.02
 INTERRUPTED = 128 + 2  # the exit code of a match stopped by SIGINT / SIGTERM (its summary printed)
 MODES = ("lockstep", "realtime")
 
@@ -310,6 +314,7 @@ class Observer:
             Role,
             RoleStatus,
         )
+        from rclpy.qos import QoSProfile
 
         from omni_bringup.match_stats import Command, Kick, RoleChange
         from omni_runtime import qos
@@ -337,16 +342,25 @@ class Observer:
         self._teams = {RefereeCommand.TEAM_CYAN: "cyan", RefereeCommand.TEAM_MAGENTA: "magenta"}
         self._role_names = {v: k for k, v in vars(Role).items()
                             if k.isupper() and isinstance(v, int)}
+        def queued(profile: QoSProfile) -> QoSProfile:
+            """``profile`` with a queue for what arrives in a round of OBSERVER_PERIOD (a
+            burst of referee commands republishes the state with each; 30 Hz kicker states
+            need 2 at 1x real time, and a small match runs at several x)."""
+            return QoSProfile(history=profile.history, depth=50,
+                              reliability=profile.reliability, durability=profile.durability)
+
         node.create_subscription(GroundTruth, "/sim/ground_truth", self._on_truth, qos.STREAM)
-        node.create_subscription(RefereeState, "/referee/state", self._on_state, qos.LATCHED)
+        node.create_subscription(RefereeState, "/referee/state", self._on_state,
+                                 queued(qos.LATCHED))
         node.create_subscription(RefereeCommand, "/referee/command", self._on_command,
                                  qos.STREAM)
+        state = queued(qos.STATE)
         for ns, key in zip(names, self.keys, strict=True):
             team = key.split("/")[0]
             node.create_subscription(KickerState, f"{ns}/kicker_state",
-                                     lambda m, k=key: self._on_kicker(k, m), qos.STATE)
+                                     lambda m, k=key: self._on_kicker(k, m), state)
             node.create_subscription(RoleStatus, f"{ns}/role_status",
-                                     lambda m, t=team: self._on_role(t, m), qos.STATE)
+                                     lambda m, t=team: self._on_role(t, m), state)
 
     def sim_time(self) -> float:
         """The latest sim time seen: the ground truth's (every tick), or the referee state's
@@ -491,6 +505,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     rclpy.init(context=context, domain_id=domain_id)
     node = Node("match_observer", context=context)
     executor = LeanExecutor(context=context)
+    executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
     executor.add_node(node)
     seen = Observer(node, names, bridge)
     supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None)
@@ -517,7 +532,11 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         try:
             while (seen.sim_time() < duration and not ended() and supervisor.failed is None
                    and time.monotonic() - wall0 < timeout):
+                start = time.monotonic()
                 executor.spin_once(timeout_sec=0.05)
+                rest = OBSERVER_PERIOD - (time.monotonic() - start)
+                if rest > 0.0:
+                    time.sleep(rest)
                 if time.monotonic() - polled >= POLL_PERIOD:
                     polled = time.monotonic()
                     supervisor.poll()
