@@ -14,9 +14,7 @@ process group from its command line (``--group NAME``: ``sim``, ``cyan/r1``, ``c
 ..., or the node name in ``per-node``). This process's own CPU is counted as ``observer`` (the
 match runner: its observer node, DDS threads, supervisor and progress line), but for the CPU
 the sampling itself takes (timed with ``time.thread_time``, in whichever thread samples), counted
-as ``bench`` and left out of the total: it measures the match, it is not part of it. The
-sim-time probe below (its loop, its DDS participant: one message a sim second) stays in
-``observer``.
+as ``bench`` and left out of the total: it measures the match, it is not part of it.
 
 Printed per grouping, as figures (no assertions):
 
@@ -26,9 +24,9 @@ Printed per grouping, as figures (no assertions):
   both teams' central processes, ``observer`` = this process) and in total; in ``per-node`` the
   kinds are the node names (``vision``, ``localization`` ...) summed over robots; ``single`` has
   one process; ``bench`` as above. Two figures: ``steady``, between the first referee state
-  after ``--warmup`` s of sim time and the last one (a probe on ``/referee/state``, once a sim
-  second, snapshots the CPU counters), and ``all``, the whole run with start-up (imports,
-  discovery, the bridge's start settle) and shut-down.
+  after ``--warmup`` s of sim time and the last one (on each referee state the runner sees,
+  once a sim second, the CPU counters are snapshot), and ``all``, the whole run with start-up
+  (imports, discovery, the bridge's start settle) and shut-down.
 * peak memory: the largest sum of the descendants' resident sizes (``VmRSS``) seen at one sample
   (the whole match's peak, to the sampling interval), and the sum of every process's own peak
   (``VmHWM``), an upper bound.
@@ -180,45 +178,17 @@ class ProcessSampler:
 
 
 class SimTimeProbe:
-    """Own context in a thread: on every ``/referee/state`` (once a sim second) a snapshot of
-    the sampler's CPU counters, keyed by the state's sim time."""
+    """On every referee state the match runner sees (once a sim second, and at each command)
+    a snapshot of the sampler's CPU counters, keyed by the state's sim time (the runner's own
+    subscription: a probe node of its own would add a DDS participant to the match)."""
 
-    def __init__(self, sampler: ProcessSampler, domain_id: int) -> None:
-        import rclpy
-        from omni_msgs.msg import RefereeState
-        from rclpy.context import Context
-        from rclpy.node import Node
-
-        from omni_runtime import qos
-        from omni_runtime.executor import LeanExecutor
-        from omni_runtime.node import stamp_to_sec
-
+    def __init__(self, sampler: ProcessSampler) -> None:
         self.snapshots: list[tuple[float, dict[str, float]]] = []
-        self._context = Context()
-        rclpy.init(context=self._context, domain_id=domain_id)
-        self._node = Node("bench_match_probe", context=self._context)
-        self._executor = LeanExecutor(context=self._context)
-        self._executor.add_node(self._node)
+        self._sampler = sampler
 
-        def on_state(msg: Any) -> None:
-            t = stamp_to_sec(msg.header.stamp)
-            if not self.snapshots or t > self.snapshots[-1][0]:
-                self.snapshots.append((t, sampler.sample()))
-
-        self._node.create_subscription(RefereeState, "/referee/state", on_state, qos.LATCHED)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self._executor.spin_once(timeout_sec=0.1)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join()
-        self._node.destroy_node()
-        self._context.try_shutdown()
+    def __call__(self, t: float) -> None:
+        if not self.snapshots or t > self.snapshots[-1][0]:
+            self.snapshots.append((t, self._sampler.sample()))
 
 
 def _kind(group: str, grouping: str) -> str:
@@ -245,12 +215,9 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
 
     load_start = os.getloadavg()
     with ProcessSampler(interval=interval) as sampler:
-        probe = SimTimeProbe(sampler, domain_id)
-        try:
-            game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
-                        opponent="baseline")
-        finally:
-            probe.close()
+        probe = SimTimeProbe(sampler)
+        game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
+                    opponent="baseline", on_state=probe)
         final = sampler.sample()
     sim = max(game["sim_seconds"], 1e-3)
     snaps = [s for s in probe.snapshots if s[0] >= warmup]

@@ -44,7 +44,7 @@ import signal
 import sys
 import time
 from array import array
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -305,7 +305,8 @@ class Progress:
 class Observer:
     """What the match runner records from the graph, as the plain records of match_stats."""
 
-    def __init__(self, node: Any, names: Sequence[str], foxglove: Any = None) -> None:
+    def __init__(self, node: Any, names: Sequence[str], foxglove: Any = None,
+                 on_state: Callable[[float], None] | None = None) -> None:
         from omni_msgs.msg import (
             GroundTruth,
             KickerState,
@@ -336,6 +337,7 @@ class Observer:
         self._kick_count: dict[str, int] = {}
         self._role: dict[str, str] = {}
         self._foxglove = foxglove
+        self._on_state_hook = on_state
         self._command_names = {v: k for k, v in vars(RefereeCommand).items()
                                if k.isupper() and not k.startswith("TEAM_")
                                and isinstance(v, int)}
@@ -399,6 +401,8 @@ class Observer:
             self.sides.append((t, bool(msg.cyan_defends_negative_x)))
         if self._foxglove is not None:
             self._foxglove.referee(msg)
+        if self._on_state_hook is not None:
+            self._on_state_hook(t)
 
     def _on_command(self, msg: Any) -> None:
         self.commands.append(self._Command(
@@ -436,7 +440,8 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
          opponent: str, heads: int = 3, *, cyan: str = "full", mode: str = "lockstep",
          full: bool = False, record: str | None = None, topics: Sequence[str] = (),
          record_images: bool = False, report: str | None = None, foxglove: int | None = None,
-         progress: bool = True) -> dict[str, Any]:
+         progress: bool = True,
+         on_state: Callable[[float], None] | None = None) -> dict[str, Any]:
     """A refereed 4v4 match: both teams' whole stacks, cyan on the ``cyan`` role table, magenta
     on ``opponent``'s, for ``duration`` s of sim time (``full``: until the referee ends the
     second half of a full-length match), in ``mode`` (lockstep or realtime).
@@ -450,7 +455,9 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
 
     ``record``: MCAP file of ``topics`` (all when empty; the raw images only with
     ``record_images``); ``report``: PNG file; ``foxglove``: port of a live Foxglove server.
-    ``heads``: kicker heads the robots use (3, or 1 for the comparison of bench_team)."""
+    ``heads``: kicker heads the robots use (3, or 1 for the comparison of bench_team).
+    ``on_state``: called with the sim time of each referee state as it arrives (once a sim
+    second and at each command), in the runner's loop (bench_match snapshots CPU counters)."""
     import resource
 
     import rclpy
@@ -507,7 +514,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     executor = LeanExecutor(context=context)
     executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
     executor.add_node(node)
-    seen = Observer(node, names, bridge)
+    seen = Observer(node, names, bridge, on_state)
     supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None)
     bar = Progress(duration) if progress else None
     def cpu_now() -> float:
