@@ -24,8 +24,9 @@ How (polar rendering; ``python bench/bench_camera.py`` measures it):
    over all rows in painter's order: the same images, measured pixel for pixel, at a third more
    CPU.) The rows of all objects are computed in one pass of numpy calls and the samples they
    cover resolved together (the nearest per sample by ``np.minimum.at``): one object at a time,
-   numpy's call overhead cost 0.9 ms an image, against 0.4 ms now, the same images pixel for
-   pixel (1,500 scenes compared). Goals are boxes:
+   numpy's call overhead made the objects 1.13 ms of a 1.75 ms image, together 0.52 of 1.06 ms
+   (CPU, bench_camera's match states, one OpenCV thread), the same images pixel for pixel
+   (1,500 scenes compared). Goals are boxes:
    a back wall and two side walls (goal colour inside, ``goal_outside`` outside; no roof: it is
    above the viewpoint), two posts (cylinders) and a crossbar, all in the goal colour; corner
    flags are cylinders with three equal bands (``FieldGeometry.flags()``, bottom to top); robots
@@ -373,8 +374,8 @@ class OmniCameraRenderer:
         misses it) and the height range [z0, z1] it covers at t (see :meth:`_fill`).
 
         The rows of all objects are computed together, one numpy call per step for all the
-        cylinders, one for all the walls (per object, as before, they cost more in numpy call
-        overhead than in arithmetic: 1.0 ms of an image, measured)."""
+        cylinders, one for all the walls (per object, as before, numpy's call overhead cost more
+        than the arithmetic: module docstring)."""
         h_f = self.mirror.focus_height
         rows: list[np.ndarray] = []
         # cylinders (flags, posts, robots): per object x, y, r^2, height, h_f - height,
