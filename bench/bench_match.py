@@ -11,8 +11,10 @@ stacks (cyan the full role table, magenta the baseline), eight omni-cameras, loc
 for every descendant process of this one (the supervisor's children and anything they start) and
 keeps, per process, the newest ``utime + stime`` (``/proc/<pid>/stat``), ``VmHWM`` and the
 process group from its command line (``--group NAME``: ``sim``, ``cyan/r1``, ``cyan/central``
-..., or the node name in ``per-node``). This process's own CPU (the match observer) is counted as
-``observer``.
+..., or the node name in ``per-node``). This process's own CPU is counted as ``observer`` (the
+match runner: its observer node, DDS threads, supervisor and progress line), but for the CPU
+the sampling itself takes (timed with ``time.thread_time``, in whichever thread samples), counted
+as ``bench`` and left out of the total: it measures the match, it is not part of it.
 
 Printed per grouping, as figures (no assertions):
 
@@ -21,10 +23,10 @@ Printed per grouping, as figures (no assertions):
 * CPU s per sim s per process kind (``sim``, ``robot`` = the 8 robot processes summed, ``team`` =
   both teams' central processes, ``observer`` = this process) and in total; in ``per-node`` the
   kinds are the node names (``vision``, ``localization`` ...) summed over robots; ``single`` has
-  one process. Two figures: ``steady``, between the first referee state after ``--warmup`` s of
-  sim time and the last one (a probe on ``/referee/state``, once a sim second, snapshots the
-  CPU counters), and ``all``, the whole run with start-up (imports, discovery, the bridge's start
-  settle) and shut-down.
+  one process; ``bench`` as above. Two figures: ``steady``, between the first referee state
+  after ``--warmup`` s of sim time and the last one (on each referee state the runner sees,
+  once a sim second, the CPU counters are snapshot), and ``all``, the whole run with start-up
+  (imports, discovery, the bridge's start settle) and shut-down.
 * peak memory: the largest sum of the descendants' resident sizes (``VmRSS``) seen at one sample
   (the whole match's peak, to the sampling interval), and the sum of every process's own peak
   (``VmHWM``), an upper bound.
@@ -38,6 +40,7 @@ import os
 import re
 import sys
 import threading
+import time
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +53,7 @@ from omni_bringup.launcher import GROUPINGS
 _TICK = os.sysconf("SC_CLK_TCK")
 _GROUP = re.compile(r"--group\x00([^\x00]+)")
 OBSERVER = "observer"
+BENCH = "bench"
 
 
 @dataclass
@@ -76,21 +80,31 @@ class ProcessSampler:
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
     _own0: float = field(default_factory=_own_cpu)
+    #: CPU s the sampling took so far
+    bench_cpu: float = 0.0
 
     @staticmethod
-    def _descendants() -> list[int]:
-        kids: dict[int, list[int]] = defaultdict(list)
-        for entry in os.listdir("/proc"):
-            if entry.isdigit():
-                try:
-                    with open(f"/proc/{entry}/stat", "rb") as f:
-                        stat = f.read()
-                except OSError:
-                    continue
-                kids[int(stat[stat.rindex(b")") + 2:].split()[1])].append(int(entry))
+    def _children(pid: int) -> list[int]:
+        """Child processes of ``pid`` (``/proc/<pid>/task/<tid>/children`` of each thread:
+        a read per thread, where scanning ``/proc`` reads every process of the machine)."""
+        out = []
+        try:
+            tids = os.listdir(f"/proc/{pid}/task")
+        except OSError:
+            return []
+        for tid in tids:
+            try:
+                with open(f"/proc/{pid}/task/{tid}/children", "rb") as f:
+                    out += [int(c) for c in f.read().split()]
+            except OSError:
+                continue
+        return out
+
+    @classmethod
+    def _descendants(cls) -> list[int]:
         out, todo = [], [os.getpid()]
         while todo:
-            for c in kids.get(todo.pop(), []):
+            for c in cls._children(todo.pop()):
                 out.append(c)
                 todo.append(c)
         return out
@@ -113,7 +127,9 @@ class ProcessSampler:
         return total / _TICK
 
     def sample(self) -> dict[str, float]:
-        """Read every descendant now; return the CPU seconds so far per group (and observer)."""
+        """Read every descendant now; return the CPU seconds so far per group (and observer,
+        and bench)."""
+        t0 = time.thread_time()
         with self._lock:
             rss_total = 0
             for pid in self._descendants():
@@ -141,7 +157,9 @@ class ProcessSampler:
             out: dict[str, float] = defaultdict(float)
             for p in self.procs.values():
                 out[p.group] += p.cpu
-            out[OBSERVER] = _own_cpu() - self._own0
+            self.bench_cpu += time.thread_time() - t0
+            out[BENCH] = self.bench_cpu
+            out[OBSERVER] = _own_cpu() - self._own0 - self.bench_cpu
             return dict(out)
 
     def _run(self) -> None:
@@ -160,50 +178,22 @@ class ProcessSampler:
 
 
 class SimTimeProbe:
-    """Own context in a thread: on every ``/referee/state`` (once a sim second) a snapshot of
-    the sampler's CPU counters, keyed by the state's sim time."""
+    """On every referee state the match runner sees (once a sim second, and at each command)
+    a snapshot of the sampler's CPU counters, keyed by the state's sim time (the runner's own
+    subscription: a probe node of its own would add a DDS participant to the match)."""
 
-    def __init__(self, sampler: ProcessSampler, domain_id: int) -> None:
-        import rclpy
-        from omni_msgs.msg import RefereeState
-        from rclpy.context import Context
-        from rclpy.node import Node
-
-        from omni_runtime import qos
-        from omni_runtime.executor import LeanExecutor
-        from omni_runtime.node import stamp_to_sec
-
+    def __init__(self, sampler: ProcessSampler) -> None:
         self.snapshots: list[tuple[float, dict[str, float]]] = []
-        self._context = Context()
-        rclpy.init(context=self._context, domain_id=domain_id)
-        self._node = Node("bench_match_probe", context=self._context)
-        self._executor = LeanExecutor(context=self._context)
-        self._executor.add_node(self._node)
+        self._sampler = sampler
 
-        def on_state(msg: Any) -> None:
-            t = stamp_to_sec(msg.header.stamp)
-            if not self.snapshots or t > self.snapshots[-1][0]:
-                self.snapshots.append((t, sampler.sample()))
-
-        self._node.create_subscription(RefereeState, "/referee/state", on_state, qos.LATCHED)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self._executor.spin_once(timeout_sec=0.1)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join()
-        self._node.destroy_node()
-        self._context.try_shutdown()
+    def __call__(self, t: float) -> None:
+        if not self.snapshots or t > self.snapshots[-1][0]:
+            self.snapshots.append((t, self._sampler.sample()))
 
 
 def _kind(group: str, grouping: str) -> str:
     """The process kind a group belongs to, for the per-kind sums."""
-    if group in (OBSERVER, "sim", "other"):
+    if group in (OBSERVER, BENCH, "sim", "other"):
         return group
     if grouping == "per-node":
         return group.rsplit("/", 1)[-1]  # cyan/r1/vision -> vision
@@ -216,7 +206,7 @@ def _per_kind(cpu: dict[str, float], grouping: str, sim: float) -> dict[str, flo
     out: dict[str, float] = defaultdict(float)
     for group, seconds in cpu.items():
         out[_kind(group, grouping)] += seconds / sim
-    return dict(sorted(out.items())) | {"total": sum(out.values())}
+    return dict(sorted(out.items())) | {"total": sum(v for k, v in out.items() if k != BENCH)}
 
 
 def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: float,
@@ -225,12 +215,9 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
 
     load_start = os.getloadavg()
     with ProcessSampler(interval=interval) as sampler:
-        probe = SimTimeProbe(sampler, domain_id)
-        try:
-            game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
-                        opponent="baseline")
-        finally:
-            probe.close()
+        probe = SimTimeProbe(sampler)
+        game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
+                    opponent="baseline", on_state=probe)
         final = sampler.sample()
     sim = max(game["sim_seconds"], 1e-3)
     snaps = [s for s in probe.snapshots if s[0] >= warmup]
@@ -267,7 +254,8 @@ def _print(r: dict[str, Any]) -> None:
     print(f"  CPU s per sim s     steady ({r['steady_span_s']:.0f} sim s)   whole run")
     for k in whole:
         s = f"{steady[k]:8.3f}" if k in steady else "       -"
-        print(f"    {k:14s}    {s}            {whole[k]:8.3f}")
+        label = "bench (sampling, not in the total)" if k == BENCH else ""
+        print(f"    {k:14s}    {s}            {whole[k]:8.3f}   {label}")
     print(f"  of which in the processes' other threads than the main one (DDS, OpenCV): "
           f"{r['threads_cpu_per_sim_second']:.3f} CPU s / sim s (whole run)")
     print(f"  peak memory: {r['peak_rss_mb']:.0f} MB resident at once (sum of VmRSS), "

@@ -44,7 +44,7 @@ import signal
 import sys
 import time
 from array import array
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -243,6 +243,13 @@ DEFAULT_DURATION = 45.0
 # 2 cores) a robot's stack took over 2 s for a tick, the tick closed without its command and
 # the game was no longer the same
 LOCKSTEP_TIMEOUT = 10.0
+# wall s between two looks at the match's processes: every round of the observer's loop (one per
+# few messages) cost 11 waitpid calls, 0.03 CPU s per sim s
+POLL_PERIOD = 0.2
+# wall s of one round of the observer's loop: it takes everything that arrived meanwhile at once,
+# where a round per message or two cost a wait-set fill and wait each (the observer is off the
+# lockstep path: nothing waits for it); its queues below hold what arrives in that time
+OBSERVER_PERIOD = 0.02
 INTERRUPTED = 128 + 2  # the exit code of a match stopped by SIGINT / SIGTERM (its summary printed)
 MODES = ("lockstep", "realtime")
 
@@ -300,7 +307,8 @@ class Progress:
 class Observer:
     """What the match runner records from the graph, as the plain records of match_stats."""
 
-    def __init__(self, node: Any, names: Sequence[str], foxglove: Any = None) -> None:
+    def __init__(self, node: Any, names: Sequence[str], foxglove: Any = None,
+                 on_state: Callable[[float], None] | None = None) -> None:
         from omni_msgs.msg import (
             GroundTruth,
             KickerState,
@@ -309,6 +317,7 @@ class Observer:
             Role,
             RoleStatus,
         )
+        from rclpy.qos import QoSProfile
 
         from omni_bringup.match_stats import Command, Kick, RoleChange
         from omni_runtime import qos
@@ -321,6 +330,7 @@ class Observer:
         #: full-length match is 126 000 of them
         self.rows = array("d")
         self._truth_time = 0.0
+        self._truth_order: dict[tuple[tuple[str, str], ...], tuple[int, ...]] = {}
         self.states: list[Any] = []
         self.commands: list[Any] = []
         self.kicks: list[Any] = []
@@ -329,22 +339,32 @@ class Observer:
         self._kick_count: dict[str, int] = {}
         self._role: dict[str, str] = {}
         self._foxglove = foxglove
+        self._on_state_hook = on_state
         self._command_names = {v: k for k, v in vars(RefereeCommand).items()
                                if k.isupper() and not k.startswith("TEAM_")
                                and isinstance(v, int)}
         self._teams = {RefereeCommand.TEAM_CYAN: "cyan", RefereeCommand.TEAM_MAGENTA: "magenta"}
         self._role_names = {v: k for k, v in vars(Role).items()
                             if k.isupper() and isinstance(v, int)}
+        def queued(profile: QoSProfile) -> QoSProfile:
+            """``profile`` with a queue for what arrives in a round of OBSERVER_PERIOD (a
+            burst of referee commands republishes the state with each; 30 Hz kicker states
+            need 2 at 1x real time, and a small match runs at several x)."""
+            return QoSProfile(history=profile.history, depth=50,
+                              reliability=profile.reliability, durability=profile.durability)
+
         node.create_subscription(GroundTruth, "/sim/ground_truth", self._on_truth, qos.STREAM)
-        node.create_subscription(RefereeState, "/referee/state", self._on_state, qos.LATCHED)
+        node.create_subscription(RefereeState, "/referee/state", self._on_state,
+                                 queued(qos.LATCHED))
         node.create_subscription(RefereeCommand, "/referee/command", self._on_command,
                                  qos.STREAM)
+        state = queued(qos.STATE)
         for ns, key in zip(names, self.keys, strict=True):
             team = key.split("/")[0]
             node.create_subscription(KickerState, f"{ns}/kicker_state",
-                                     lambda m, k=key: self._on_kicker(k, m), qos.STATE)
+                                     lambda m, k=key: self._on_kicker(k, m), state)
             node.create_subscription(RoleStatus, f"{ns}/role_status",
-                                     lambda m, t=team: self._on_role(t, m), qos.STATE)
+                                     lambda m, t=team: self._on_role(t, m), state)
 
     def sim_time(self) -> float:
         """The latest sim time seen: the ground truth's (every tick), or the referee state's
@@ -357,16 +377,22 @@ class Observer:
         return (st.score_cyan, st.score_magenta) if st else (0, 0)
 
     def _on_truth(self, msg: Any) -> None:
-        by_key = {f"{r.team}/{r.robot}": r for r in msg.robots}
-        if any(k not in by_key for k in self.keys):
+        robots = msg.robots
+        names = tuple((r.team, r.robot) for r in robots)
+        order = self._truth_order.get(names)
+        if order is None:  # a new line-up of the robots: where is each of ours
+            by_key = {f"{team}/{robot}": i for i, (team, robot) in enumerate(names)}
+            order = self._truth_order[names] = tuple(by_key.get(k, -1) for k in self.keys)
+        if -1 in order:
             return  # not this match's robots
         t = self._stamp(msg.header.stamp)
         self._truth_time = max(self._truth_time, t)
-        self.rows.extend((t, msg.ball_position.x,
-                          msg.ball_position.y, msg.ball_velocity.x, msg.ball_velocity.y))
-        for k in self.keys:
-            r = by_key[k]
-            self.rows.extend((r.x, r.y, r.theta))
+        p, v = msg.ball_position, msg.ball_velocity
+        row = [t, p.x, p.y, v.x, v.y]
+        for i in order:
+            r = robots[i]
+            row += (r.x, r.y, r.theta)
+        self.rows.extend(row)
         if self._foxglove is not None:
             self._foxglove.truth(msg)
 
@@ -377,6 +403,8 @@ class Observer:
             self.sides.append((t, bool(msg.cyan_defends_negative_x)))
         if self._foxglove is not None:
             self._foxglove.referee(msg)
+        if self._on_state_hook is not None:
+            self._on_state_hook(t)
 
     def _on_command(self, msg: Any) -> None:
         self.commands.append(self._Command(
@@ -414,7 +442,8 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
          opponent: str, heads: int = 3, *, cyan: str = "full", mode: str = "lockstep",
          full: bool = False, record: str | None = None, topics: Sequence[str] = (),
          record_images: bool = False, report: str | None = None, foxglove: int | None = None,
-         progress: bool = True) -> dict[str, Any]:
+         progress: bool = True,
+         on_state: Callable[[float], None] | None = None) -> dict[str, Any]:
     """A refereed 4v4 match: both teams' whole stacks, cyan on the ``cyan`` role table, magenta
     on ``opponent``'s, for ``duration`` s of sim time (``full``: until the referee ends the
     second half of a full-length match), in ``mode`` (lockstep or realtime).
@@ -428,7 +457,9 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
 
     ``record``: MCAP file of ``topics`` (all when empty; the raw images only with
     ``record_images``); ``report``: PNG file; ``foxglove``: port of a live Foxglove server.
-    ``heads``: kicker heads the robots use (3, or 1 for the comparison of bench_team)."""
+    ``heads``: kicker heads the robots use (3, or 1 for the comparison of bench_team).
+    ``on_state``: called with the sim time of each referee state as it arrives (once a sim
+    second and at each command), in the runner's loop (bench_match snapshots CPU counters)."""
     import resource
 
     import rclpy
@@ -483,8 +514,9 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     rclpy.init(context=context, domain_id=domain_id)
     node = Node("match_observer", context=context)
     executor = LeanExecutor(context=context)
+    executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
     executor.add_node(node)
-    seen = Observer(node, names, bridge)
+    seen = Observer(node, names, bridge, on_state)
     supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None)
     bar = Progress(duration) if progress else None
     def cpu_now() -> float:
@@ -504,12 +536,19 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         return time.monotonic() - first_tick if first_tick is not None else 0.0
 
     interrupted = False  # Ctrl-C (or SIGTERM, see main): the summary of what was played
+    polled = -math.inf
     try:
         try:
             while (seen.sim_time() < duration and not ended() and supervisor.failed is None
                    and time.monotonic() - wall0 < timeout):
+                start = time.monotonic()
                 executor.spin_once(timeout_sec=0.05)
-                supervisor.poll()
+                rest = OBSERVER_PERIOD - (time.monotonic() - start)
+                if rest > 0.0:
+                    time.sleep(rest)
+                if time.monotonic() - polled >= POLL_PERIOD:
+                    polled = time.monotonic()
+                    supervisor.poll()
                 if first_tick is None and seen.rows:
                     first_tick = time.monotonic()
                 if bar is not None and seen.states:

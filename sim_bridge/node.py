@@ -26,6 +26,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import cv2
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Point, PoseWithCovarianceStamped
 from omni_msgs.msg import KickerCommand, KickerHead, Placement, RefereeCommand, RefereeState
@@ -90,6 +91,10 @@ class SimBridgeNode(BridgeNode):
               min=0.0, max=200.0),
         Param("camera_size", 240, "omni-camera image width and height, px", min=32, max=2048),
         Param("camera_noise", 2.0, "pixel noise std. dev., grey levels", min=0.0, max=64.0),
+        Param("opencv_threads", 1, "OpenCV worker threads of this process, for the cameras (0: "
+              "OpenCV's default, one per core; on 2 busy cores its pool cost 0.03 to 0.4 ms "
+              "more CPU an image than one thread, which never cost more: bench_camera.py)",
+              min=0, max=64),
         Param("referee", True, "run the automatic referee"),
         Param("referee_place_robots", False, "teleport every robot to its spot at kick-offs "
               "(off: the robots walk there, as in the MSL rules)"),
@@ -128,6 +133,7 @@ class SimBridgeNode(BridgeNode):
         self._rng = random.Random(p["seed"])
         self._camera = None
         if p["camera_rate"] > 0.0:
+            cv2.setNumThreads(p["opencv_threads"] or -1)  # -1: OpenCV's default
             size = p["camera_size"]
             self._camera = OmniCameraRenderer(self.field, MirrorModel(width=size, height=size),
                                               noise_std=p["camera_noise"], seed=p["seed"])
@@ -187,6 +193,8 @@ class SimBridgeNode(BridgeNode):
         camera_tick = self._camera is not None and due(self.params["camera_rate"])
         robots = {ns: self.world.robot_state(key) for ns, key in self._keys.items()}
         ball = self.world.ball_state()
+        discs = {ns: RobotDisc(s[0], s[1], team="cyan" if ns.startswith("/cyan/") else "magenta")
+                 for ns, s in robots.items()} if camera_tick else {}
         for ns, key in self._keys.items():
             js = JointState(name=["odo1", "odo2", "odo3"],
                             position=list(self.world.encoder_angles(key)))
@@ -199,7 +207,7 @@ class SimBridgeNode(BridgeNode):
                                                    self.params["pose_noise_xy"],
                                                    self.params["pose_noise_theta"], self._rng))
             if camera_tick:
-                self._publish_image(ns, key, stamp, robots, ball)
+                self._publish_image(ns, key, stamp, robots[ns], discs, ball)
                 self._publish_kicker(ns, key, stamp)
         if due(self.params["markers_rate"]):
             self._publish_markers(stamp, robots, ball)
@@ -220,13 +228,11 @@ class SimBridgeNode(BridgeNode):
                             f"{', '.join(sorted(robots))}")
 
     # -- sensors ----------------------------------------------------------------------------
-    def _publish_image(self, ns: str, key: str, stamp: TimeMsg,
-                       robots: Mapping[str, tuple[float, ...]], ball: Sequence[float]) -> None:
+    def _publish_image(self, ns: str, key: str, stamp: TimeMsg, pose: Sequence[float],
+                       discs: Mapping[str, RobotDisc], ball: Sequence[float]) -> None:
         assert self._camera is not None
-        x, y, th = robots[ns][:3]
-        others = [RobotDisc(s[0], s[1], team="cyan" if o.startswith("/cyan/") else "magenta")
-                  for o, s in robots.items() if o != ns]
-        frame = self._camera.render((x, y, th), others, (ball[0], ball[1], ball[2]))
+        others = [d for o, d in discs.items() if o != ns]
+        frame = self._camera.render(pose[:3], others, (ball[0], ball[1], ball[2]))
         msg = Image(height=frame.shape[0], width=frame.shape[1], encoding="rgb8",
                     is_bigendian=0, step=frame.shape[1] * 3)
         msg.header.stamp = stamp
