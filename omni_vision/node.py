@@ -40,7 +40,22 @@ from omni_vision.detect import (
 from omni_vision.mirror import MirrorModel
 from omni_vision.segmentation import ColourThresholds, PixelOrder
 
-__all__ = ["VisionNode", "detector_from_params", "observations_msg"]
+__all__ = ["OPENCV_THREADS", "VisionNode", "detector_from_params", "observations_msg",
+           "use_opencv_threads"]
+
+#: OpenCV's worker threads of a process (process-wide): for the vision node and the camera
+#: renderer of the simulator, the same measured default.
+OPENCV_THREADS = Param(
+    "opencv_threads", 1, "OpenCV worker threads of this process (0: OpenCV's default, one per "
+    "core; on 2 busy cores its pool cost 0.03 to 0.4 ms more CPU a camera image than one "
+    "thread, which never cost more: bench_camera.py)", min=0, max=64, read_only=True)
+
+
+def use_opencv_threads(count: int) -> None:
+    """Set OpenCV's worker threads of this process (``OPENCV_THREADS``; 0: OpenCV's default)."""
+    import cv2
+
+    cv2.setNumThreads(count or -1)  # -1: OpenCV's default
 
 _DEG = math.pi / 180.0
 _MIRROR = MirrorModel()
@@ -138,6 +153,7 @@ class VisionNode(OmniNode):
     """Images -> observations (see module docstring)."""
 
     PARAMS = (
+        OPENCV_THREADS,
         Param("image_topic", "image", "topic of the omni-camera images (sensor_msgs/Image, "
               "rgb8 or bgr8)", read_only=True),
         Param("base_frame", "", "frame of the observations; empty: <team>/<robot>/base_link"),
@@ -183,6 +199,7 @@ class VisionNode(OmniNode):
 
     def __init__(self, name: str = "vision", **kw: Any) -> None:
         super().__init__(name, **kw)
+        use_opencv_threads(self.params["opencv_threads"])
         try:
             self._detector = detector_from_params(self.params)
         except ValueError as e:

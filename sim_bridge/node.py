@@ -26,7 +26,6 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import cv2
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import Point, PoseWithCovarianceStamped
 from omni_msgs.msg import KickerCommand, KickerHead, Placement, RefereeCommand, RefereeState
@@ -46,6 +45,7 @@ from omni_runtime.params import Param, ParameterError
 from omni_runtime.process import NodeSpec, run_nodes
 from omni_runtime.schedule import frame_due
 from omni_vision.mirror import MirrorModel
+from omni_vision.node import OPENCV_THREADS, use_opencv_threads
 from sim_bridge.bridge import BRIDGE_PARAMS, BridgeNode
 from sim_bridge.camera import OmniCameraRenderer, RobotDisc
 from sim_bridge.lockstep import Voltages
@@ -91,10 +91,7 @@ class SimBridgeNode(BridgeNode):
               min=0.0, max=200.0),
         Param("camera_size", 240, "omni-camera image width and height, px", min=32, max=2048),
         Param("camera_noise", 2.0, "pixel noise std. dev., grey levels", min=0.0, max=64.0),
-        Param("opencv_threads", 1, "OpenCV worker threads of this process, for the cameras (0: "
-              "OpenCV's default, one per core; on 2 busy cores its pool cost 0.03 to 0.4 ms "
-              "more CPU an image than one thread, which never cost more: bench_camera.py)",
-              min=0, max=64),
+        OPENCV_THREADS,
         Param("referee", True, "run the automatic referee"),
         Param("referee_place_robots", False, "teleport every robot to its spot at kick-offs "
               "(off: the robots walk there, as in the MSL rules)"),
@@ -133,7 +130,7 @@ class SimBridgeNode(BridgeNode):
         self._rng = random.Random(p["seed"])
         self._camera = None
         if p["camera_rate"] > 0.0:
-            cv2.setNumThreads(p["opencv_threads"] or -1)  # -1: OpenCV's default
+            use_opencv_threads(p["opencv_threads"])
             size = p["camera_size"]
             self._camera = OmniCameraRenderer(self.field, MirrorModel(width=size, height=size),
                                               noise_std=p["camera_noise"], seed=p["seed"])
