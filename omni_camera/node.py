@@ -65,7 +65,7 @@ class CameraNode(OmniNode):
         self._frame = p["frame_id"] or base_frame_of(self.get_namespace())
         self._failures = 0
         self.published = 0
-        self._pub = self.create_publisher(Image, p["topic"], qos.SENSOR)
+        self._pub = self.create_publisher(Image, p["topic"], qos.IMAGE)
         rate = p["rate"] or self.source.fps or 30.0
         self._timer = self.create_timer(1.0 / rate, self._on_timer,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))

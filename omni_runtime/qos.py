@@ -13,10 +13,20 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-__all__ = ["COMMAND", "LATCHED", "SENSOR", "STATE", "STREAM"]
+__all__ = ["COMMAND", "IMAGE", "LATCHED", "SENSOR", "STATE", "STREAM"]
 
-#: Sensor streams (encoders, images, observations, odometry, poses): the newest few samples.
+#: Sensor streams (encoders, observations, odometry, poses): the newest samples. The depth is
+#: also the writer's history, which a reliable reader loses samples from when its process
+#: falls behind by more (the recorder on a loaded machine): 20 is 0.2 s at 100 Hz.
 SENSOR = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=20,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Camera images (170 kB at 240 x 240): a shallow history, kept in memory at both ends.
+IMAGE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=5,
     reliability=ReliabilityPolicy.RELIABLE,
@@ -31,10 +41,12 @@ COMMAND = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Periodic state (world models, statuses): newest wins.
+#: Periodic state (world models, statuses): newest wins. Depth 10 (0.33 s at 30 Hz) for the
+#: writer's history, as for SENSOR (with 2, the fault test's recorder lost 3 kicker statuses
+#: in a row at load 20).
 STATE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=2,
+    depth=10,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -210,7 +210,7 @@ class VisionNode(OmniNode):
         self._seconds = 0.0
         self.add_on_set_parameters_callback(self._check_change)
         self._pub = self.create_publisher(VisionObservations, "observations", qos.SENSOR)
-        self.create_subscription(Image, self.params["image_topic"], self._on_image, qos.SENSOR)
+        self.create_subscription(Image, self.params["image_topic"], self._on_image, qos.IMAGE)
 
     # -- parameters -------------------------------------------------------------------------
     def _check_change(self, params: list[Parameter]) -> SetParametersResult:

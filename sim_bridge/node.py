@@ -143,7 +143,7 @@ class SimBridgeNode(BridgeNode):
             self.referee.start(kickoff=p["referee_start"] == "kickoff")
         self._joints = {ns: self.create_publisher(JointState, f"{ns}/joint_states", qos.SENSOR)
                         for ns in self.namespaces}
-        self._images = {ns: self.create_publisher(Image, f"{ns}/image", qos.SENSOR)
+        self._images = {ns: self.create_publisher(Image, f"{ns}/image", qos.IMAGE)
                         for ns in self.namespaces}
         self._kicker = {ns: self.create_publisher(KickerStateMsg, f"{ns}/kicker_state",
                                                   qos.STATE) for ns in self.namespaces}

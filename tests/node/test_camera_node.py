@@ -49,7 +49,7 @@ def test_a_video_file_feeds_the_vision_node(ros: RosHarness, tmp_path: Path) -> 
     w, h = _write_video(video)
     topic = "omni_camera/image_raw"  # any camera driver's topic: the vision node's parameter
     ros.add_node(VisionNode, "vision", namespace=NS, parameter_overrides={"image_topic": topic})
-    images = ros.subscribe(Image, f"{NS}/{topic}", qos.SENSOR)
+    images = ros.subscribe(Image, f"{NS}/{topic}", qos.IMAGE)
     seen = ros.subscribe(VisionObservations, f"{NS}/observations", qos.SENSOR)
     ros.wait_for_publishers(f"{NS}/observations")
     camera = ros.add_node(CameraNode, "camera", namespace=NS, parameter_overrides={
@@ -85,7 +85,7 @@ def test_a_looping_file_starts_again(ros: RosHarness, tmp_path: Path) -> None:
     _write_video(video)
     camera = ros.add_node(CameraNode, "camera", namespace=NS, parameter_overrides={
         "source": str(video), "loop": True, "rate": 120.0, "width": 80, "height": 60})
-    images = ros.subscribe(Image, f"{NS}/image", qos.SENSOR)
+    images = ros.subscribe(Image, f"{NS}/image", qos.IMAGE)
     images.wait_count(FRAMES + 3, timeout=20.0)
     assert camera.source.loops >= 1 and not camera.source.ended
     assert (images.messages[-1].width, images.messages[-1].height) == (80, 60)

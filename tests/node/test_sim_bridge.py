@@ -179,7 +179,7 @@ def test_ball_over_the_side_line_is_a_throw_in_for_the_other_team(ros: RosHarnes
 
 def test_images_and_kicker_state_on_the_camera_schedule(ros: RosHarness) -> None:
     bridge = _bridge(ros, robots=[NS], poses=[0.0, 0.0, 0.0], camera_rate=30.0, ball=[1.0, 0.0])
-    images = ros.subscribe(Image, f"{NS}/image", qos.SENSOR)
+    images = ros.subscribe(Image, f"{NS}/image", qos.IMAGE)
     kicker = ros.subscribe(KickerState, f"{NS}/kicker_state", qos.STATE)
     Driver(ros, [NS], lambda ns, m: (0.0, 0.0, 0.0))
     _wait_sim(ros, bridge, 1.0)

@@ -51,7 +51,7 @@ def _bearing(x: float, y: float) -> float:
 
 def _setup(ros: RosHarness, topic: str = "image", **params: Any) -> tuple[Any, Any, Any]:
     node = ros.add_node(VisionNode, "vision", namespace=NS, parameter_overrides=params)
-    pub = ros.publisher(Image, f"{NS}/{topic}", qos.SENSOR)
+    pub = ros.publisher(Image, f"{NS}/{topic}", qos.IMAGE)
     inbox = ros.subscribe(VisionObservations, f"{NS}/observations", qos.SENSOR)
     ros.wait_for_subscribers(pub)
     ros.wait_for_publishers(f"{NS}/observations")
