@@ -28,8 +28,10 @@ Printed per grouping, as figures (no assertions):
   once a sim second, the CPU counters are snapshot), and ``all``, the whole run with start-up
   (imports, discovery, the bridge's start settle) and shut-down.
 * peak memory: the largest sum of the descendants' resident sizes (``VmRSS``) seen at one sample
-  (the whole match's peak, to the sampling interval), and the sum of every process's own peak
-  (``VmHWM``), an upper bound.
+  (the whole match's peak, to the sampling interval), the sum of every process's own peak
+  (``VmHWM``), an upper bound, and the largest sum of proportional set sizes (``Pss``: a page
+  shared by n processes, the libraries above all, counts 1/n in each), the memory they take
+  together.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from omni_bringup.launcher import GROUPINGS
+from omni_bringup.procstat import pss_bytes
 
 _TICK = os.sysconf("SC_CLK_TCK")
 _GROUP = re.compile(r"--group\x00([^\x00]+)")
@@ -76,6 +79,7 @@ class ProcessSampler:
     interval: float = 0.25
     procs: dict[int, _Proc] = field(default_factory=dict)
     peak_rss_kb: int = 0
+    peak_pss_kb: int = 0
     _lock: threading.Lock = field(default_factory=threading.Lock)
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
@@ -131,7 +135,7 @@ class ProcessSampler:
         and bench)."""
         t0 = time.thread_time()
         with self._lock:
-            rss_total = 0
+            rss_total = pss_total = 0
             for pid in self._descendants():
                 try:
                     with open(f"/proc/{pid}/stat", "rb") as f:
@@ -146,6 +150,7 @@ class ProcessSampler:
                 cpu = (int(fields[11]) + int(fields[12])) / _TICK  # utime + stime
                 mem = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
                 rss_total += int(mem.get("VmRSS", "0 kB").split()[0])
+                pss_total += pss_bytes(pid) // 1024
                 proc = self.procs.setdefault(pid, _Proc("other"))
                 m = _GROUP.search(cmdline)  # not before the fork's exec
                 if m:
@@ -154,6 +159,7 @@ class ProcessSampler:
                 proc.threads_cpu = max(proc.threads_cpu, self._threads_cpu(pid))
                 proc.hwm_kb = max(proc.hwm_kb, int(mem.get("VmHWM", "0 kB").split()[0]))
             self.peak_rss_kb = max(self.peak_rss_kb, rss_total)
+            self.peak_pss_kb = max(self.peak_pss_kb, pss_total)
             out: dict[str, float] = defaultdict(float)
             for p in self.procs.values():
                 out[p.group] += p.cpu
@@ -234,6 +240,7 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
         "cpu_per_sim_second_all": _per_kind(final, grouping, sim),
         "cpu_per_sim_second_by_group": by_group,
         "peak_rss_mb": sampler.peak_rss_kb / 1024.0,
+        "peak_pss_mb": sampler.peak_pss_kb / 1024.0,
         "sum_hwm_mb": sum(p.hwm_kb for p in sampler.procs.values()) / 1024.0,
         "threads_cpu_per_sim_second": sum(p.threads_cpu for p in sampler.procs.values()) / sim,
         "score": game["score"], "load_average_start": load_start,
@@ -259,7 +266,8 @@ def _print(r: dict[str, Any]) -> None:
     print(f"  of which in the processes' other threads than the main one (DDS, OpenCV): "
           f"{r['threads_cpu_per_sim_second']:.3f} CPU s / sim s (whole run)")
     print(f"  peak memory: {r['peak_rss_mb']:.0f} MB resident at once (sum of VmRSS), "
-          f"{r['sum_hwm_mb']:.0f} MB sum of per-process peaks (VmHWM)")
+          f"{r['sum_hwm_mb']:.0f} MB sum of per-process peaks (VmHWM); "
+          f"{r['peak_pss_mb']:.0f} MB proportional (sum of PSS: shared pages counted once)")
     print(f"  score cyan {r['score']['cyan']} : {r['score']['magenta']} magenta")
 
 

@@ -21,9 +21,12 @@ Checked for each:
   recorder was complete), and the ground truth has every tick of both the killed sim's
   timeline and the restarted one's.
 
-Left out, open: the vision process. On a quiet machine its restarted process published no
-observations within 60 s in 3 of 5 runs (the sim at 1x or faster; on a loaded machine, the sim at
-0.1x, it came back in every run); not yet understood, so it is not claimed here.
+Left out, open: the vision process. Its restarted process sometimes never gets an image (no
+observations within 60 s: 3 of 5 quiet runs last session, 1 of 6 runs this one, the others back
+in 1.6-3.3 s). Likely upstream: Fast DDS 2.14's shared-memory transport after a subscriber's
+SIGKILL (eProsima/Fast-DDS issues 5053 and 5469, open); the images are the only large samples.
+Unconfirmed: the restarted participant takes the dead one's participant id, so its shared-memory
+port has the dead one's number, and the writer keeps the stale port it had opened.
 
 The recording is a match's (:func:`omni_bringup.match.image_topics` left out, as omni-match
 does). Found, open: around one of the kills the raw image stream (240 x 240 rgb8 at 30 Hz, the
@@ -40,6 +43,7 @@ import os
 import signal
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +82,11 @@ AFTER_KILLS = 5.0
 #: discovery (it published before its match with the recorder was complete), not losses
 DISCOVERY = 2.0
 SIM_KILL_AT = 2.5  # sim s: killed first, a jump back of more than StampOrder's 1 s
+#: wall s: the least time between a killed publisher's last message and its successor's first
+#: (the supervisor's back-off is 0.2 s)
+RESTART = 0.2
+#: wall ns (the recorder's clock) of every SIGKILL of the test
+KILLED_AT: list[int] = []
 #: kind -> (process name in per-node grouping, a topic its node publishes, message type,
 #: on the control path); the Role Engine's and AI Core's topics are latched: a restarted one
 #: publishes its first goal or assignment before it has discovered the test's subscriber
@@ -107,15 +116,19 @@ def _specs(path: Path) -> list[Any]:
     return specs
 
 
-def _sequence_gaps(path: Path) -> tuple[dict[str, list[str]], dict[str, int], dict[str, int],
-                                        list[int]]:
-    """Per topic: the gaps in its publishers' sequence runs (a new run starts where the
-    number falls: a restarted publisher), the number of runs, message counts; the ground
-    truth's ticks."""
+def _sequence_gaps(path: Path, kills: Sequence[int] = ()) -> tuple[
+        dict[str, list[str]], dict[str, int], dict[str, int], list[int]]:
+    """Per topic: the gaps in its publishers' sequence runs, the number of runs, message
+    counts; the ground truth's ticks. A new run starts where the number falls (a restarted
+    publisher), or where it jumps across one of the ``kills`` (wall ns) with at least
+    ``RESTART`` s between the two messages: a restarted publisher whose first messages all went
+    out before the recorder had discovered it (seen: a kicker's first recorded status was its
+    82nd, after its predecessor's 77th)."""
     from omni_msgs.msg import GroundTruth
     from rclpy.serialization import deserialize_message
 
     last: dict[str, int] = {}
+    last_time: dict[str, int] = {}
     run_start: dict[str, int] = {}
     discovery: dict[str, list[str]] = defaultdict(list)
     gaps: dict[str, list[str]] = defaultdict(list)
@@ -131,7 +144,12 @@ def _sequence_gaps(path: Path) -> tuple[dict[str, list[str]], dict[str, int], di
             if topic in _SHARED:
                 continue
             prev = last.get(topic)
-            if prev is None or message.sequence < prev:
+            before = last_time.get(topic, 0)
+            last_time[topic] = message.log_time
+            across_kill = (message.log_time - before >= RESTART * 1e9
+                           and any(before < k < message.log_time for k in kills))
+            if prev is None or message.sequence < prev or (
+                    message.sequence > prev + 1 and across_kill):
                 runs[topic] += 1
                 run_start[topic] = message.log_time
             elif message.sequence > prev + 1:
@@ -177,6 +195,7 @@ def _sigkill(kind: str, child: Any, spin: Any, log: list[str]) -> tuple[float, f
     assert child.proc is not None
     pid = child.proc.pid
     killed = time.monotonic()
+    KILLED_AT.append(time.time_ns())
     os.kill(pid, signal.SIGKILL)
     assert spin(10.0, lambda: child.restarts > 0 and child.proc is not None
                 and child.proc.pid != pid), f"{kind} not restarted: {log[-5:]}"
@@ -203,6 +222,7 @@ def _kill_sim(child: Any, spin: Any, clock: list[float], voltages: list[tuple[fl
 @pytest.mark.timeout(600)  # measured: 114-137 s on 2 cores shared with five other sessions
 def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path: Path) -> None:
     recording = tmp_path / "faults.mcap"
+    KILLED_AT.clear()
     log: list[str] = []
     supervisor = Supervisor(group_nodes(_specs(recording), "per-node"), env=ros.env(),
                             restart=True, log=log.append)
@@ -267,7 +287,7 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
     print("\n" + "\n".join(report))
     assert supervisor.failed is None, supervisor.failed
 
-    gaps, runs, counts, ticks = _sequence_gaps(recording)
+    gaps, runs, counts, ticks = _sequence_gaps(recording, KILLED_AT)
     assert not gaps, f"the recorder lost messages: {dict(gaps)}"
     # the sequence numbers are the publishers' own: a killed one's successor starts over
     assert runs["/clock"] == 2 and runs[f"{NS}/odom"] == 2 and runs[f"{NS}/motor_voltages"] == 2, \
