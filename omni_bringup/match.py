@@ -153,6 +153,7 @@ def run(plant: str, grouping: str, seed: int, domain_id: int, timeout: float,
     from omni_msgs.msg import GroundTruth, MotionStatus
     from rclpy.context import Context
     from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
 
     from omni_bringup.launcher import Supervisor, group_nodes
     from omni_runtime import qos
@@ -163,7 +164,10 @@ def run(plant: str, grouping: str, seed: int, domain_id: int, timeout: float,
     specs = _specs(plant, tasks, seed)
     os.environ.update(env)
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt at once, before the
+    # supervisor can see a node that stopped on the same SIGINT (seen: "cyan/central died")
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
     observer = Node("match_observer", context=context)
     executor = LeanExecutor(context=context)
     executor.add_node(observer)
@@ -466,6 +470,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     from omni_msgs.msg import RefereeState
     from rclpy.context import Context
     from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
 
     from omni_bringup.launcher import Supervisor, group_nodes
     from omni_bringup.match_stats import rotations_per_minute, summarize
@@ -511,7 +516,10 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
 
         bridge = FoxgloveBridge(foxglove)
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
+    # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt at once, before the
+    # supervisor can see a node that stopped on the same SIGINT (seen: "cyan/central died")
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
     node = Node("match_observer", context=context)
     executor = LeanExecutor(context=context)
     executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
