@@ -832,6 +832,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--record, --report and --foxglove name one match's files or port; "
                      "with --matches every match writes OUT/match-SEED.mcap and .png")
     signal.signal(signal.SIGTERM, _interrupt)  # a SIGTERM ends the match as Ctrl-C does
+    # and SIGINT always does: a runner started with SIGINT ignored (a shell's background job)
+    # kept ignoring it while its nodes, which set their own handlers, stopped on it (exit 1,
+    # "sim died (exit code 0)", instead of the summary and 130)
+    signal.signal(signal.SIGINT, _interrupt)
     if args.section8:
         return _section8(args, domains[0])
     if args.matches > 1:

@@ -114,12 +114,15 @@ def test_two_matches_in_parallel_report_cyans_wins_draws_and_losses(tmp_path):
 
 @pytest.mark.timeout(620)
 def test_ctrl_c_ends_a_match_with_the_summary_of_what_was_played(tmp_path):
-    # its own session, as a terminal's foreground job: Ctrl-C reaches the runner and its nodes
+    # its own session, as a terminal's foreground job: Ctrl-C reaches the runner and its nodes.
+    # Started with SIGINT ignored, as a shell's background job starts it (and as a fresh
+    # clone's test run once did): the runner must take SIGINT all the same.
     proc = subprocess.Popen(command("--duration", "600", "--seed", "4", "--json", "--out",
                                     str(tmp_path), "--domain-id", str(domain_for_test()),
                                     "--timeout", "560"), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         assert proc.stderr is not None
         seen = []
