@@ -42,6 +42,7 @@ import os
 import re
 import signal
 import sys
+import threading
 import time
 from array import array
 from collections.abc import Callable, Sequence
@@ -544,11 +545,19 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         return time.monotonic() - first_tick if first_tick is not None else 0.0
 
     interrupted = False  # Ctrl-C (or SIGTERM, see main): the summary of what was played
+    # While the match is on, SIGINT and SIGTERM only raise a flag the loop reads: an exception
+    # raised from a signal handler inside a message conversion (rclpy calls the message classes
+    # from C) came out as pybind11's "Unable to convert call argument" instead.
+    stop = threading.Event()
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        handlers = {sig: signal.signal(sig, lambda _s, _f: stop.set())
+                    for sig in (signal.SIGINT, signal.SIGTERM)}
     polled = -math.inf
     try:
         try:
             while (seen.sim_time() < duration and not ended() and supervisor.failed is None
-                   and time.monotonic() - wall0 < timeout):
+                   and time.monotonic() - wall0 < timeout and not stop.is_set()):
                 start = time.monotonic()
                 executor.spin_once(timeout_sec=0.05)
                 rest = OBSERVER_PERIOD - (time.monotonic() - start)
@@ -563,9 +572,12 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
                     bar.update(seen.sim_time(), playing(), seen.score())
         except KeyboardInterrupt:
             interrupted = True
+        interrupted = interrupted or stop.is_set()
         if bar is not None and seen.states:
             bar.update(seen.sim_time(), playing(), seen.score(), force=True)
     finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
         if bar is not None:
             bar.close()
         supervisor.stop()
