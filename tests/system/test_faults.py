@@ -296,7 +296,10 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
     cut = next(i for i in range(1, len(ticks)) if ticks[i] < ticks[i - 1])
     first, second = ticks[:cut], ticks[cut:]
     assert first == list(range(first[0], first[0] + len(first))), first[:5]
-    assert second == list(range(len(second))), second[:5]
+    # the restarted sim's first ticks can go out before the recorder has discovered it (seen
+    # once in a fresh clone: its first recorded tick was 2), as for any restarted publisher
+    assert second == list(range(second[0], second[0] + len(second))), second[:5]
+    assert second[0] <= DISCOVERY * 100, second[:5]  # ticks at 100 Hz
     assert second[-1] >= round(end * 100) - 1, second[-3:]
     for _name, topic, _type, _path in KILLS.values():
         assert counts.get(topic, 0) > 0, (topic, sorted(counts))
