@@ -22,7 +22,7 @@ Checked for each:
   timeline and the restarted one's.
 
 Left out, open: the vision process. Its restarted process sometimes never gets an image (no
-observations within 60 s: 3 of 5 quiet runs last session, 1 of 6 runs this one, the others back
+observations within 60 s: 3 of 5 quiet runs last session, 1 of 5 runs this one, the others back
 in 1.6-3.3 s). Likely upstream: Fast DDS 2.14's shared-memory transport after a subscriber's
 SIGKILL (eProsima/Fast-DDS issues 5053 and 5469, open); the images are the only large samples.
 Unconfirmed: the restarted participant takes the dead one's participant id, so its shared-memory
