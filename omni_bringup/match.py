@@ -165,8 +165,8 @@ def run(plant: str, grouping: str, seed: int, domain_id: int, timeout: float,
     specs = _specs(plant, tasks, seed)
     os.environ.update(env)
     context = Context()
-    # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt at once, before the
-    # supervisor can see a node that stopped on the same SIGINT (seen: "cyan/central died")
+    # no rclpy signal handlers: the runner's own take SIGINT and SIGTERM (main, play), before
+    # the supervisor can see a node that stopped on the same signal (seen: "cyan/central died")
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     observer = Node("match_observer", context=context)
@@ -517,8 +517,8 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
 
         bridge = FoxgloveBridge(foxglove)
     context = Context()
-    # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt at once, before the
-    # supervisor can see a node that stopped on the same SIGINT (seen: "cyan/central died")
+    # no rclpy signal handlers: the runner's own take SIGINT and SIGTERM (main, play), before
+    # the supervisor can see a node that stopped on the same signal (seen: "cyan/central died")
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     node = Node("match_observer", context=context)

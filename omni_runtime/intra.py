@@ -46,7 +46,7 @@ from rclpy.serialization import serialize_message
 from rclpy.subscription import Subscription
 
 __all__ = ["PROFILE_VARS", "IntraProcess", "IntraPublisher", "enable", "for_context",
-           "profile_file"]
+           "is_standalone_profile", "profile_file"]
 
 #: The environment variables that name a Fast DDS profile file (the first is the one set here).
 PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
@@ -79,13 +79,23 @@ def profile_file(base: str | None = None) -> Path:
     (the loopback-only one of the team hosts, say). Written once per content, in the temp dir.
     A ``base`` that cannot be read or parsed raises ``ValueError``."""
     text = _PROFILE if not base else _merged(base)
-    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
-    path = Path(tempfile.gettempdir()) / f"omni-intra-process-{os.getuid()}-{digest}.xml"
+    path = _profile_path(text)
     if not path.exists() or path.read_text() != text:
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text)
         tmp.replace(path)
     return path
+
+
+def _profile_path(text: str) -> Path:
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+    return Path(tempfile.gettempdir()) / f"omni-intra-process-{os.getuid()}-{digest}.xml"
+
+
+def is_standalone_profile(path: str) -> bool:
+    """Whether ``path`` is :func:`profile_file`'s own profile, not one merged into a user's:
+    it sets nothing but the property (no transports, no discovery)."""
+    return path == str(_profile_path(_PROFILE))
 
 
 def _merged(base: str) -> str:
@@ -99,21 +109,22 @@ def _merged(base: str) -> str:
     profiles = root if root.tag == q("profiles") else root.find(q("profiles"))
     if profiles is None:
         raise ValueError(f"Fast DDS profile {base}: no <profiles> element")
+    ours = ET.fromstring(_PROFILE).find(f"{q('profiles')}/{q('participant')}")
+    assert ours is not None
     defaults = [p for p in profiles.iter(q("participant"))
                 if p.get("is_default_profile") == "true"]
     if not defaults:
-        ours = ET.fromstring(_PROFILE).find(f"{q('profiles')}/{q('participant')}")
-        assert ours is not None
         profiles.append(ours)
         return ET.tostring(root, encoding="unicode")
+    path = ("rtps", "propertiesPolicy", "properties")
+    prop = ours.find("/".join(map(q, (*path, "property"))))
+    assert prop is not None
     for participant in defaults:
         parent = participant
-        for tag in ("rtps", "propertiesPolicy", "properties"):
+        for tag in path:
             child = parent.find(q(tag))
             parent = child if child is not None else ET.SubElement(parent, q(tag))
-        prop = ET.SubElement(parent, q("property"))
-        ET.SubElement(prop, q("name")).text = "fastdds.ignore_local_endpoints"
-        ET.SubElement(prop, q("value")).text = "true"
+        parent.append(prop)
     return ET.tostring(root, encoding="unicode")
 
 
@@ -167,13 +178,12 @@ class IntraProcess:
         #: set by the executor: the thread that spins, and how to wake it from another
         self.spin_thread: int | None = None
         self.wake: Callable[[], None] | None = None
-        self.delivered = 0
 
     # -- registration ---------------------------------------------------------------------
     def add_subscription(self, sub: Subscription) -> None:
         entry = _LocalSub(sub)
         self.subs.setdefault(sub.topic_name, []).append(entry)
-        for pub in self.pubs.get(sub.topic_name, ()):
+        for pub in self.local_publishers(sub):
             pub.replay_latched(entry)
 
     def remove_subscription(self, sub: Subscription) -> None:
@@ -213,7 +223,6 @@ class IntraProcess:
             entry, msg, sequence = queue.popleft()
             if not entry.alive:
                 continue
-            self.delivered += 1
             if entry.raw:
                 msg = serialize_message(msg)
             if entry.with_info:
@@ -256,10 +265,9 @@ class IntraPublisher(Publisher):
             intra.enqueue(entry, msg, self._sequence)
 
     def replay_latched(self, entry: _LocalSub) -> None:
-        """A new local subscription gets what a late DDS joiner would: the kept history."""
-        if (self._latched and entry.msg_type is self.msg_type
-                and _compatible(self.qos_profile, entry.qos)
-                and entry.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        """A new matching local subscription gets what a late DDS joiner would: the kept
+        history, if it asks for it."""
+        if (self._latched and entry.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
                 and self.intra is not None):
             for msg, sequence in self._kept:
                 self.intra.enqueue(entry, msg, sequence)

@@ -72,8 +72,6 @@ from world_model.node import model_to_msg, report_from_msg
 __all__ = ["TeamLinkNode", "envelope_from_msg", "envelope_msg"]
 
 _PRESETS = {"STATE": qos.STATE, "LATCHED": qos.LATCHED, "STREAM": qos.STREAM}
-#: Environment variables naming a Fast DDS profile: the radio half must not inherit the host's.
-
 
 def envelope_msg(env: Envelope) -> SignedEnvelope:
     return SignedEnvelope(topic=env.topic, type_name=env.type_name, sender=env.sender,
@@ -189,7 +187,7 @@ class TeamLinkNode(OmniNode):
         discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
         # the intra-process profile (omni_runtime.intra) says nothing of discovery
         profile = next((os.environ[v] for v in intra.PROFILE_VARS if os.environ.get(v)
-                        and os.environ[v] != str(intra.profile_file())), "")
+                        and not intra.is_standalone_profile(os.environ[v])), "")
         if discovery == "LOCALHOST":
             self.get_logger().warning(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: Fast DDS still listens on every "
@@ -212,6 +210,7 @@ class TeamLinkNode(OmniNode):
     def _start_radio(self, incoming: list[Route]) -> None:
         """The radio half (:mod:`team_link.radio`): a child process on ``radio_domain``; a
         thread reads what it hears."""
+        # the radio half must not inherit the host's Fast DDS profile
         env = {k: v for k, v in os.environ.items() if k not in intra.PROFILE_VARS}
         env.update(ROS_DOMAIN_ID=str(self.params["radio_domain"]),
                    ROS_AUTOMATIC_DISCOVERY_RANGE=self.params["radio_discovery"])

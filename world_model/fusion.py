@@ -306,6 +306,11 @@ def _finite(values: Iterable[float]) -> bool:
         return False
 
 
+#: The largest covariance entry a report may carry, m^2 (a standard deviation of 1 km): beyond
+#: it a sighting is garbage (and its products overflow, a fuzzer found: 5e96 squared raised).
+MAX_COVARIANCE = 1e6
+
+
 def _check_sighting(s: Sighting, what: str, kinds: tuple[ObjectKind, ...]) -> str | None:
     if s.kind not in kinds:
         return (f"{what} has kind {int(s.kind)}; allowed: "
@@ -319,11 +324,6 @@ def _check_sighting(s: Sighting, what: str, kinds: tuple[ObjectKind, ...]) -> st
     if max(map(abs, s.covariance)) > MAX_COVARIANCE:
         return f"{what}: covariance beyond {MAX_COVARIANCE:g} m^2"
     return None
-
-
-#: The largest covariance entry a report may carry, m^2 (a standard deviation of 1 km): beyond
-#: it a sighting is garbage (and its products overflow, a fuzzer found: 5e96 squared raised).
-MAX_COVARIANCE = 1e6
 
 
 _OBSTACLE_KINDS = (ObjectKind.TEAMMATE, ObjectKind.OPPONENT, ObjectKind.UNKNOWN)
