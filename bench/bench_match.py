@@ -50,10 +50,9 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+from omni_bringup import procstat
 from omni_bringup.launcher import GROUPINGS
-from omni_bringup.procstat import pss_bytes
 
-_TICK = os.sysconf("SC_CLK_TCK")
 _GROUP = re.compile(r"--group\x00([^\x00]+)")
 OBSERVER = "observer"
 BENCH = "bench"
@@ -74,9 +73,17 @@ def _own_cpu() -> float:
 
 @dataclass
 class ProcessSampler:
-    """Samples every descendant of this process from ``/proc`` (module docstring)."""
+    """Samples every descendant of this process from ``/proc`` (module docstring).
+
+    Each :meth:`sample` reads every known process's CPU counters (one small read each); the
+    costlier readings, the process tree (a read per thread of every process), memory (PSS walks
+    the page tables) and the threads' CPU, are taken at most once per ``memory_interval`` s, and
+    at the last sample. Taken at every sample they cost the match 0.25 CPU s per sim s of its
+    two cores (measured: per-robot 4v4, 0.25 s interval).
+    """
 
     interval: float = 0.25
+    memory_interval: float = 1.0
     procs: dict[int, _Proc] = field(default_factory=dict)
     peak_rss_kb: int = 0
     peak_pss_kb: int = 0
@@ -84,6 +91,7 @@ class ProcessSampler:
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
     _own0: float = field(default_factory=_own_cpu)
+    _memory_at: float = -1e9  # monotonic s of the last full reading
     #: CPU s the sampling took so far
     bench_cpu: float = 0.0
 
@@ -113,53 +121,45 @@ class ProcessSampler:
                 todo.append(c)
         return out
 
-    @staticmethod
-    def _threads_cpu(pid: int) -> float:
-        total = 0
-        try:
-            tids = [t for t in os.listdir(f"/proc/{pid}/task") if t != str(pid)]
-        except OSError:
-            return 0.0
-        for tid in tids:
-            try:
-                with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
-                    stat = f.read()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(b")") + 2:].split()
-            total += int(fields[11]) + int(fields[12])
-        return total / _TICK
+    def _read_memory(self) -> None:
+        """The full reading: new processes, their groups, memory and threads' CPU."""
+        rss_total = pss_total = 0
+        for pid in self._descendants():
+            got = procstat.sample(pid)
+            if got is None:
+                continue  # gone meanwhile: its last sample stays
+            proc = self.procs.get(pid)
+            if proc is None or proc.group == "other":
+                try:
+                    with open(f"/proc/{pid}/cmdline", "rb") as f:
+                        m = _GROUP.search(f.read().decode(errors="replace"))
+                except OSError:
+                    continue
+                proc = self.procs.setdefault(pid, _Proc("other"))
+                if m:  # not before the fork's exec
+                    proc.group = m.group(1)
+            rss_total += got.rss_bytes // 1024
+            pss_total += got.pss_bytes // 1024
+            proc.cpu = max(proc.cpu, got.cpu_seconds)
+            proc.threads_cpu = max(proc.threads_cpu, procstat.threads_cpu_seconds(pid))
+            proc.hwm_kb = max(proc.hwm_kb, got.hwm_bytes // 1024)
+        self.peak_rss_kb = max(self.peak_rss_kb, rss_total)
+        self.peak_pss_kb = max(self.peak_pss_kb, pss_total)
 
-    def sample(self) -> dict[str, float]:
-        """Read every descendant now; return the CPU seconds so far per group (and observer,
-        and bench)."""
+    def sample(self, *, full: bool = False) -> dict[str, float]:
+        """Read every descendant's CPU now (and the rest, when due or ``full``); return the CPU
+        seconds so far per group (and observer, and bench)."""
         t0 = time.thread_time()
         with self._lock:
-            rss_total = pss_total = 0
-            for pid in self._descendants():
-                try:
-                    with open(f"/proc/{pid}/stat", "rb") as f:
-                        stat = f.read()
-                    with open(f"/proc/{pid}/status") as f:
-                        status = f.read()
-                    with open(f"/proc/{pid}/cmdline", "rb") as f:
-                        cmdline = f.read().decode(errors="replace")
-                except OSError:
-                    continue  # gone meanwhile: its last sample stays
-                fields = stat[stat.rindex(b")") + 2:].split()
-                cpu = (int(fields[11]) + int(fields[12])) / _TICK  # utime + stime
-                mem = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
-                rss_total += int(mem.get("VmRSS", "0 kB").split()[0])
-                pss_total += pss_bytes(pid) // 1024
-                proc = self.procs.setdefault(pid, _Proc("other"))
-                m = _GROUP.search(cmdline)  # not before the fork's exec
-                if m:
-                    proc.group = m.group(1)
-                proc.cpu = max(proc.cpu, cpu)
-                proc.threads_cpu = max(proc.threads_cpu, self._threads_cpu(pid))
-                proc.hwm_kb = max(proc.hwm_kb, int(mem.get("VmHWM", "0 kB").split()[0]))
-            self.peak_rss_kb = max(self.peak_rss_kb, rss_total)
-            self.peak_pss_kb = max(self.peak_pss_kb, pss_total)
+            now = time.monotonic()
+            if full or now - self._memory_at >= self.memory_interval:
+                self._memory_at = now
+                self._read_memory()
+            else:
+                for pid, proc in self.procs.items():
+                    cpu = procstat.cpu_seconds(pid)
+                    if cpu is not None:
+                        proc.cpu = max(proc.cpu, cpu)
             out: dict[str, float] = defaultdict(float)
             for p in self.procs.values():
                 out[p.group] += p.cpu
@@ -224,7 +224,7 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
         probe = SimTimeProbe(sampler)
         game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
                     opponent="baseline", on_state=probe)
-        final = sampler.sample()
+        final = sampler.sample(full=True)
     sim = max(game["sim_seconds"], 1e-3)
     snaps = [s for s in probe.snapshots if s[0] >= warmup]
     steady: dict[str, float] = {}

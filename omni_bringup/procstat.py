@@ -12,33 +12,62 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ProcessSample", "pss_bytes", "sample"]
+__all__ = ["ProcessSample", "cpu_seconds", "pss_bytes", "sample", "threads_cpu_seconds"]
 
 _TICKS = os.sysconf("SC_CLK_TCK")
 
 
 @dataclass(frozen=True)
 class ProcessSample:
-    """One reading: resident set size, bytes, and user + system CPU time, s."""
+    """One reading: resident set size and its peak, bytes, and user + system CPU time, s."""
 
     rss_bytes: int
     cpu_seconds: float
     pss_bytes: int = 0  # 0: not readable (smaps_rollup needs Linux 4.14)
+    hwm_bytes: int = 0  # VmHWM: the largest resident set size so far
+
+
+def _stat_cpu(path: str) -> tuple[str, float] | None:
+    """(state, utime + stime in s) of a ``/proc/.../stat`` file, or None when it is gone."""
+    try:
+        with open(path, "rb") as f:
+            stat = f.read()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(b")") + 2:].split()  # the name may hold spaces and parentheses
+    return fields[0].decode(), (int(fields[11]) + int(fields[12])) / _TICKS
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """``pid``'s user + system CPU time so far, s (one small read: for frequent sampling), or
+    None when it is gone (or a zombie)."""
+    got = _stat_cpu(f"/proc/{pid}/stat")
+    return None if got is None or got[0] == "Z" else got[1]
+
+
+def threads_cpu_seconds(pid: int) -> float:
+    """CPU time of ``pid``'s threads but its main one (DDS, OpenCV, BLAS), s; 0 when gone."""
+    try:
+        tids = [t for t in os.listdir(f"/proc/{pid}/task") if t != str(pid)]
+    except OSError:
+        return 0.0
+    return sum(got[1] for t in tids
+               if (got := _stat_cpu(f"/proc/{pid}/task/{t}/stat")) is not None)
 
 
 def sample(pid: int) -> ProcessSample | None:
     """``pid``'s memory and CPU time now, or None when it is gone (or a zombie)."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
-        stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
-    rss = next((int(line.split()[1]) * 1024 for line in status.splitlines()
-                if line.startswith("VmRSS:")), None)
-    fields = stat[stat.rindex(")") + 2:].split()  # the name may hold spaces and parentheses
-    if rss is None or fields[0] == "Z":
+    cpu = cpu_seconds(pid)
+    mem = {k: int(v.split()[0]) * 1024 for k, _, v in
+           (line.partition(":") for line in status.splitlines())
+           if k in ("VmRSS", "VmHWM") and v.split()}
+    if cpu is None or "VmRSS" not in mem:
         return None
-    return ProcessSample(rss, (int(fields[11]) + int(fields[12])) / _TICKS, pss_bytes(pid))
+    return ProcessSample(mem["VmRSS"], cpu, pss_bytes(pid), mem.get("VmHWM", 0))
 
 
 def pss_bytes(pid: int) -> int:
