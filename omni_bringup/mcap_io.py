@@ -44,13 +44,25 @@ from typing import IO, Any
 
 import numpy as np
 import yaml
-from mcap.data_stream import ReadDataStream
+from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
-from mcap.writer import CompressionType, IndexType, Writer
 
 __all__ = [
     "COMPRESSIONS", "METADATA_NAME", "PROFILE", "Info", "McapWriter", "RecordedMessage",
@@ -163,19 +175,27 @@ def stamped_type(definition: str) -> bool:
     return False
 
 
+#: a CDR stamp (sec int32, nanosec uint32) big endian (encapsulation 0x0000), little (0x0001)
+_STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))
+
+
 def header_stamp_ns(data: bytes) -> int | None:
     """The leading ``builtin_interfaces/Time`` of a CDR message (sec int32, nanosec uint32
     after the 4-byte encapsulation header), in nanoseconds; None if it is not readable."""
     if len(data) < 12 or data[0] != 0:
         return None
-    endian = "<" if data[1] & 1 else ">"
-    sec, nanosec = struct.unpack_from(f"{endian}iI", data, 4)
+    sec, nanosec = _STAMP[data[1] & 1].unpack_from(data, 4)
     if nanosec >= 1_000_000_000:
         return None
     return sec * 1_000_000_000 + nanosec
 
 
 # -- QoS --------------------------------------------------------------------------------------
+#: libyaml's loader where PyYAML has it: 134 channels of a match parse in ms, not seconds
+_YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: and its dumper (the same text, a fifth of the CPU: the recorder writes one per topic)
+_YAML_DUMPER: Any = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
 def _duration(ns: int | Mapping[str, Any] | None) -> dict[str, int]:
     if isinstance(ns, Mapping):  # as parse_qos_yaml read it back
         try:
@@ -208,11 +228,9 @@ def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
             "avoid_ros_namespace_conventions": bool(p.get("avoid_ros_namespace_conventions",
                                                           False)),
         })
-    return yaml.safe_dump(out, sort_keys=False)
+    return yaml.dump(out, Dumper=_YAML_DUMPER, sort_keys=False)  # a safe dumper
 
 
-#: libyaml's loader where PyYAML has it: 134 channels of a match parse in ms, not seconds
-_YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 @functools.lru_cache(maxsize=256)
@@ -252,54 +270,100 @@ def default_compression() -> str:
         return "none"
 
 
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
-_RECORD_OVERHEAD = 31  # opcode, length, channel, sequence, two times
+def _compressor(compression: str) -> tuple[str, Any]:
+    """The chunk's ``compression`` field and a function from records to their compressed bytes
+    (zstd at level 3, as the mcap library writes; lz4 frames; none)."""
+    if compression == "zstd":
+        import zstandard
+
+        return "zstd", zstandard.ZstdCompressor(level=1).compress
+    if compression == "lz4":
+        import lz4.frame
+
+        return "lz4", lz4.frame.compress
+    return "", bytes
+
+
+def _record(record: Any) -> bytes:
+    """One of the mcap library's record objects (header, schema, channel, metadata, summary
+    records) as bytes: the records written once, not per message."""
+    builder = RecordBuilder()
+    record.write(builder)
+    return bytes(builder.end())
+
+
+#: opcode, record length, channel id, sequence, log time, publish time: a Message record's head
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+#: opcode, record length, start and end time, uncompressed size and CRC: a Chunk record's head
+_CHUNK_HEAD = struct.Struct("<BQQQQI")
+_MESSAGE_BODY = _MESSAGE_HEAD.size - 9  # the head's bytes after opcode and length
 
 
 class McapWriter:
     """A ros2-profile MCAP file being written (see the module docstring).
 
-    Chunks are closed by this class, not by the mcap library: when the messages of the open chunk
-    reach ``chunk_size`` bytes or the chunk is older than ``flush_period`` seconds (wall), it is
-    compressed, written with its message index and pushed to the operating system, so a killed
-    recorder loses at most the open chunk.
+    The records of a message (the MCAP specification's Message, op 0x05) are packed by this
+    class into the open chunk (a ``bytearray``) with one precomputed ``struct``, and its log time
+    and offset appended to its channel's message index list: a few microseconds per message
+    (the mcap library's ``Writer.add_message`` builds a record object and a dozen writes per
+    message). When the open chunk reaches ``chunk_size`` bytes or is ``flush_period`` seconds old
+    (wall), it is compressed and written as a Chunk (op 0x06, with the CRC32 of its uncompressed
+    records) followed by one Message Index (op 0x07) per channel in it, and pushed to the
+    operating system, so a killed recorder loses at most the open chunk. Schemas, channels and
+    the metadata are written in the data section as they are registered (before any chunk that
+    holds their messages); :meth:`close` writes the Data End, the summary (schemas, channels,
+    statistics, chunk and metadata indexes, summary offsets) and the footer. The records written
+    once are built by the mcap library's record classes.
     """
 
     def __init__(self, path: str | Path, *, compression: str = "zstd",
                  chunk_size: int = 4 * 1024 * 1024, flush_period: float = 1.0,
                  library: str = "omni-soccer", dirs: Sequence[Path] | None = None) -> None:
-        if compression not in _COMPRESSION:
+        if compression not in COMPRESSIONS:
             raise RecordingError(f"compression {compression!r}: allowed: "
                                  f"{', '.join(COMPRESSIONS)}")
+        try:
+            self._compression, self._compress = _compressor(compression)
+        except ImportError as err:
+            raise RecordingError(f"compression {compression!r} is not available: "
+                                 f"{err}") from None
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed by close())
         except OSError as err:
             raise RecordingError(f"cannot write {self.path}: {err.strerror}") from None
-        try:
-            self._writer = Writer(self._file, chunk_size=1 << 62,
-                                  compression=_COMPRESSION[compression],
-                                  index_types=IndexType.ALL)
-        except McapError as err:
-            self._file.close()
-            raise RecordingError(f"compression {compression!r} is not available: {err}") from None
-        self._writer.start(profile=PROFILE, library=library)
-        self._file.flush()
+        self._pos = 0  # bytes written to the file so far
         self.chunk_size = chunk_size
         self.flush_period = flush_period
         self._dirs = dirs
         self._schemas: dict[str, tuple[int, bool]] = {}
-        self._stamped: dict[int, bool] = {}
-        self._open_bytes = 0
-        self._open_since: float | None = None
+        self._schema_records: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._stamped: set[int] = set()  # channels whose messages start with a stamp
+        self._chunk = bytearray()  # the records of the open chunk
+        self._index: dict[int, list[int]] = {}  # channel -> log time, offset, log time, ...
+        self._due = 0.0  # time.monotonic() by which the open chunk is closed
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: dict[int, int] = {}  # channel -> messages in the closed chunks
+        self._start_ns: int | None = None
+        self._end_ns = 0
         self.messages = 0
         self.bytes = 0
         self.closed = False
+        self._emit(MAGIC + _record(Header(profile=PROFILE, library=library)))
+        self._file.flush()
+
+    def _emit(self, data: bytes | bytearray) -> None:
+        self._file.write(data)
+        self._pos += len(data)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+        record = _record(Metadata(name=name, metadata={str(k): str(v) for k, v in data.items()}))
+        self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(record),
+                                                    name=name))
+        self._emit(record)
         self._file.flush()
 
     def schema(self, type_name: str, definition: str | None = None) -> int:
@@ -307,7 +371,12 @@ class McapWriter:
         definition."""
         if type_name not in self._schemas:
             text = message_definition(type_name, self._dirs) if definition is None else definition
-            sid = self._writer.register_schema(type_name, SCHEMA_ENCODING, text.encode())
+            sid = len(self._schema_records) + 1
+            if sid > 0xFFFF:
+                raise RecordingError(f"{self.path}: more than 65535 schemas")
+            record = Schema(id=sid, name=type_name, encoding=SCHEMA_ENCODING, data=text.encode())
+            self._emit(_record(record))
+            self._schema_records.append(record)
             self._schemas[type_name] = (sid, stamped_type(text))
         return self._schemas[type_name][0]
 
@@ -315,39 +384,96 @@ class McapWriter:
                 definition: str | None = None) -> int:
         """Register ``topic`` of ``type_name`` with its ``offered_qos_profiles`` YAML."""
         sid = self.schema(type_name, definition)
-        cid = self._writer.register_channel(topic, MESSAGE_ENCODING, sid,
-                                            {"offered_qos_profiles": qos_profiles})
-        self._stamped[cid] = self._schemas[type_name][1]
+        cid = len(self._channels) + 1
+        if cid > 0xFFFF:
+            raise RecordingError(f"{self.path}: more than 65535 channels")
+        record = Channel(id=cid, topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=sid,
+                         metadata={"offered_qos_profiles": qos_profiles})
+        self._emit(_record(record))
+        self._channels.append(record)
+        if self._schemas[type_name][1]:
+            self._stamped.add(cid)
         return cid
 
     def write(self, channel_id: int, data: bytes, log_time: int,
               publish_time: int | None = None, sequence: int = 0) -> None:
-        """One CDR message; ``publish_time`` defaults to the header stamp (see module)."""
+        """One CDR message; ``publish_time`` defaults to the header stamp (see module). A time
+        or sequence out of the record's range raises ValueError, an unknown channel
+        RecordingError; the file is unchanged then."""
         if publish_time is None:
-            stamp = header_stamp_ns(data) if self._stamped.get(channel_id) else None
-            publish_time = log_time if stamp is None or stamp < 0 else stamp
-        self._writer.add_message(channel_id, log_time, data, publish_time, sequence)
+            publish_time = log_time
+            if channel_id in self._stamped:
+                stamp = header_stamp_ns(data)
+                if stamp is not None and stamp >= 0:
+                    publish_time = stamp
+        chunk = self._chunk
+        offset = len(chunk)
+        try:
+            head = _MESSAGE_HEAD.pack(5, _MESSAGE_BODY + len(data), channel_id, sequence,
+                                      log_time, publish_time)
+        except struct.error as err:
+            raise ValueError(f"a message on channel {channel_id} at log time {log_time!r}: "
+                             f"{err}") from None
+        index = self._index.get(channel_id)
+        if index is None:
+            if not 0 < channel_id <= len(self._channels):
+                raise RecordingError(f"channel {channel_id} is not registered")
+            index = self._index[channel_id] = []
+        if not offset:
+            self._due = time.monotonic() + self.flush_period
+        chunk += head
+        chunk += data
+        index.append(log_time)
+        index.append(offset)
         self.messages += 1
         self.bytes += len(data)
-        self._open_bytes += len(data) + _RECORD_OVERHEAD
-        now = time.monotonic()
-        if self._open_since is None:
-            self._open_since = now
-        if self._open_bytes >= self.chunk_size or now - self._open_since >= self.flush_period:
+        if offset >= self.chunk_size or time.monotonic() >= self._due:
             self.flush()
 
     def maybe_flush(self) -> None:
         """Close the open chunk if it is older than ``flush_period`` (call it from a timer)."""
-        if (self._open_since is not None
-                and time.monotonic() - self._open_since >= self.flush_period):
+        if self._chunk and time.monotonic() >= self._due:
             self.flush()
 
     def flush(self) -> None:
         """Close the open chunk (if it has messages) and push everything to the OS."""
-        if self._open_since is None:
-            return
-        self._writer.flush()
-        self._open_bytes, self._open_since = 0, None
+        if self._chunk:
+            self._write_chunk()
+        self._file.flush()
+
+    def _write_chunk(self) -> None:
+        records, index = self._chunk, self._index
+        self._chunk, self._index = bytearray(), {}
+        times = [entries[0::2] for entries in index.values()]
+        start, end = min(min(t) for t in times), max(max(t) for t in times)
+        data = self._compress(records)
+        name = self._compression.encode()
+        head = _CHUNK_HEAD.pack(6, 40 + len(name) + len(data), start, end, len(records),
+                                zlib.crc32(records))
+        chunk_start = self._pos
+        self._emit(head + struct.pack("<I", len(name)) + name + struct.pack("<Q", len(data)))
+        self._emit(data)
+        chunk_length = self._pos - chunk_start
+        offsets: dict[int, int] = {}
+        parts = []
+        pos = self._pos
+        for cid in sorted(index):
+            entries = index[cid]
+            n = len(entries)
+            part = struct.pack(f"<BQHI{n}Q", 7, 6 + 8 * n, cid, 8 * n, *entries)
+            offsets[cid] = pos
+            pos += len(part)
+            parts.append(part)
+            self._counts[cid] = self._counts.get(cid, 0) + n // 2
+        self._emit(b"".join(parts))
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
+            chunk_length=chunk_length, message_index_offsets=offsets,
+            message_index_length=pos - chunk_start - chunk_length,
+            compression=self._compression, compressed_size=len(data),
+            uncompressed_size=len(records)))
+        self._start_ns = start if self._start_ns is None else min(self._start_ns, start)
+        self._end_ns = max(self._end_ns, end)
 
     def close(self) -> None:
         """Write the last chunk, the summary and the footer; close the file."""
@@ -355,9 +481,44 @@ class McapWriter:
             return
         self.closed = True
         try:
-            self._writer.finish()
+            if self._chunk:
+                self._write_chunk()
+            self._emit(_record(DataEnd(data_section_crc=0)))
+            self._emit(self._summary())
+            self._file.flush()
         finally:
             self._file.close()
+
+    def _summary(self) -> bytes:
+        """The summary section, its offsets, the footer and the closing magic."""
+        start = self._pos
+        stats = Statistics(
+            message_count=sum(self._counts.values()), schema_count=len(self._schema_records),
+            channel_count=len(self._channels), attachment_count=0,
+            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_ns or 0, message_end_time=self._end_ns,
+            channel_message_counts=dict(sorted(self._counts.items())))
+        groups: list[tuple[int, list[Any]]] = [
+            (Opcode.SCHEMA, self._schema_records), (Opcode.CHANNEL, self._channels),
+            (Opcode.STATISTICS, [stats]), (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.METADATA_INDEX, self._metadata_indexes)]
+        summary = bytearray()
+        offsets = []
+        for opcode, records in groups:
+            if records:
+                group = b"".join(_record(r) for r in records)
+                offsets.append(SummaryOffset(group_opcode=opcode,
+                                             group_start=start + len(summary),
+                                             group_length=len(group)))
+                summary += group
+        offset_start = start + len(summary)
+        summary += b"".join(_record(o) for o in offsets)
+        # the footer's CRC covers the summary and the footer up to the CRC itself
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, start, offset_start),
+                         zlib.crc32(summary))
+        summary += _record(Footer(summary_start=start, summary_offset_start=offset_start,
+                                  summary_crc=crc))
+        return bytes(summary + MAGIC)
 
 
 # -- reading ----------------------------------------------------------------------------------

@@ -265,15 +265,17 @@ class RecorderNode(OmniNode):
                         else DurabilityPolicy.VOLATILE))
 
     def _on_message(self, channel_id: int, data: bytes, info: Mapping[str, Any]) -> None:
-        if self.writer.closed:
+        """One raw message as rclpy takes it (``info``: rmw's message info, integers); run
+        for every recorded message, so it does only what the file needs."""
+        writer = self.writer
+        if writer.closed:
             return
-        log_time = int(info.get("received_timestamp") or 0) or time.time_ns()
-        sequence = int(info.get("publication_sequence_number") or 0) & 0xFFFFFFFF
         try:
-            self.writer.write(channel_id, data, log_time, sequence=sequence)
-        except (OSError, ValueError) as err:
+            writer.write(channel_id, data, info["received_timestamp"] or time.time_ns(), None,
+                         info["publication_sequence_number"] & 0xFFFFFFFF)
+        except (OSError, ValueError, TypeError, KeyError) as err:
             self.write_errors += 1
-            self.get_logger().error(f"write failed: {err}", throttle_duration_sec=2.0)
+            self.get_logger().error(f"write failed: {err!r}", throttle_duration_sec=2.0)
 
     def diagnostic_values(self) -> dict[str, str]:
         return {"topics": str(sum(1 for c in self.recorded.values() if c >= 0)),

@@ -338,3 +338,129 @@ def test_omni_replay_info_on_cut_files_exits_cleanly(tmp_path: Path) -> None:
             assert proc.returncode == 0, proc.stderr
             assert "warning:" in proc.stderr and "read by a scan" in proc.stderr
             assert "Messages:" in proc.stdout
+
+
+def test_the_writers_indexes_and_summary_point_at_its_records(tmp_path: Path) -> None:
+    """The records :class:`McapWriter` packs itself (chunks, message indexes, statistics, chunk
+    indexes, summary offsets, the footer's CRC), checked byte for byte against the MCAP
+    specification, chunks decompressed by the mcap library."""
+    import struct
+    import zlib
+
+    import zstandard
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    path = tmp_path / "all.mcap"
+    sent, _cdr = _write(path, per_type=6, chunk_size=8_000)
+    data = path.read_bytes()
+    assert data.endswith(mcap_io.MAGIC)
+    footer = len(data) - len(mcap_io.MAGIC) - 29
+    opcode, length, start, offset_start, crc = struct.unpack_from("<BQQQI", data, footer)
+    assert (opcode, length) == (0x02, 20)
+    assert crc == zlib.crc32(data[start:footer + 25])
+    groups = {}
+    pos = offset_start
+    while pos < footer:
+        op, n, group_op, group_start, group_length = struct.unpack_from("<BQBQQ", data, pos)
+        assert (op, n) == (0x0E, 17)
+        groups[group_op] = (group_start, group_length)
+        pos += 26
+    for group_op, (group_start, group_length) in groups.items():
+        pos = group_start
+        while pos < group_start + group_length:  # every record of a group has its opcode
+            op, n = struct.unpack_from("<BQ", data, pos)
+            assert op == group_op
+            pos += 9 + n
+        assert pos == group_start + group_length
+    assert set(groups) == {0x03, 0x04, 0x0B, 0x08, 0x0D}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        metadata = list(reader.iter_metadata())
+    assert summary is not None and summary.statistics is not None
+    counts: dict[int, int] = {}
+    times = []
+    for ci in summary.chunk_indexes:
+        op, n = struct.unpack_from("<BQ", data, ci.chunk_start_offset)
+        assert op == 0x06 and ci.chunk_length == 9 + n
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(
+            data[ci.chunk_start_offset + 9:ci.chunk_start_offset + ci.chunk_length])))
+        assert chunk.compression == ci.compression == "zstd"
+        assert chunk.uncompressed_size == ci.uncompressed_size
+        assert len(chunk.data) == ci.compressed_size
+        records = breakup_chunk(chunk, validate_crc=True)
+        messages = [r for r in records if isinstance(r, Message)]
+        assert messages and len(messages) == len(records)
+        assert chunk.message_start_time == ci.message_start_time == min(
+            m.log_time for m in messages)
+        assert chunk.message_end_time == ci.message_end_time == max(m.log_time for m in messages)
+        body = zstandard.ZstdDecompressor().decompress(chunk.data,
+                                                       max_output_size=chunk.uncompressed_size)
+        assert chunk.uncompressed_crc == zlib.crc32(body) != 0
+        indexed = 0
+        end = ci.chunk_start_offset + ci.chunk_length
+        assert min(ci.message_index_offsets.values()) == end
+        total = 0
+        for cid, at in ci.message_index_offsets.items():
+            op, n, channel, nbytes = struct.unpack_from("<BQHI", data, at)
+            assert (op, channel, n, nbytes % 16) == (0x07, cid, 6 + nbytes, 0)
+            total += 9 + n
+            entries = struct.unpack_from(f"<{nbytes // 8}Q", data, at + 15)
+            for log_time, offset in zip(entries[0::2], entries[1::2], strict=True):
+                op, _n, channel, _seq, t = struct.unpack_from("<BQHIQ", body, offset)
+                assert (op, channel, t) == (0x05, cid, log_time)
+                indexed += 1
+            counts[cid] = counts.get(cid, 0) + nbytes // 16
+        assert total == ci.message_index_length
+        assert indexed == len(messages)  # every message of the chunk once
+        times += [m.log_time for m in messages]
+    stats = summary.statistics
+    assert stats.chunk_count == len(summary.chunk_indexes) > 1
+    assert stats.message_count == len(times) == sum(len(v) for v in sent.values())
+    assert stats.channel_message_counts == counts
+    assert (stats.message_start_time, stats.message_end_time) == (min(times), max(times))
+    assert stats.schema_count == len(summary.schemas)
+    assert stats.channel_count == len(summary.channels) == len(sent)
+    assert stats.metadata_count == len(metadata) == 1
+
+
+def test_a_flushed_chunk_reads_back_before_close_and_bad_writes_change_nothing(
+        tmp_path: Path) -> None:
+    from std_msgs.msg import String
+
+    path = tmp_path / "open.mcap"
+    writer = mcap_io.McapWriter(path, chunk_size=1 << 20, flush_period=60.0)
+    cid = writer.channel("/s", "std_msgs/msg/String", mcap_io.qos_yaml([LATCHED]))
+    for k in range(10):
+        writer.write(cid, serialize_message(String(data=f"m{k}")), 1_000 + k)
+    with pytest.raises(mcap_io.RecordingError, match="channel 7 is not registered"):
+        writer.write(7, b"\x00\x01\x00\x00", 2_000)
+    with pytest.raises(ValueError, match="log time -5"):
+        writer.write(cid, b"\x00\x01\x00\x00", -5)
+    with pytest.raises(ValueError, match="channel 1"):
+        writer.write(cid, b"\x00\x01\x00\x00", 3_000, sequence=1 << 40)
+    assert writer.messages == 10
+    writer.flush()  # as the recorder's timer does: a killed recorder keeps this chunk
+    cut = tmp_path / "copy.mcap"
+    cut.write_bytes(path.read_bytes())
+    warnings: list[str] = []
+    got = [deserialize_message(m.data, String).data
+           for m in mcap_io.read_messages(cut, warnings=warnings)]
+    assert got == [f"m{k}" for k in range(10)]
+    assert "does not end with the MCAP magic" in warnings[0]
+    writer.write(cid, serialize_message(String(data="last")), 5_000)
+    writer.close()
+    info = mcap_io.read_info(path)
+    assert info.complete and info.chunks == 2 and info.message_count == 11
+    assert (info.start_ns, info.end_ns) == (1_000, 5_000)
+    # a chunk as old as flush_period is closed by the write that finds it so
+    aged = tmp_path / "aged.mcap"
+    writer = mcap_io.McapWriter(aged, flush_period=0.0)
+    cid = writer.channel("/s", "std_msgs/msg/String", mcap_io.qos_yaml([LATCHED]))
+    for k in range(3):
+        writer.write(cid, serialize_message(String(data=f"m{k}")), 1_000 + k)
+    writer.close()
+    assert mcap_io.read_info(aged).chunks == 3
