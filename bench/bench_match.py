@@ -51,7 +51,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from omni_bringup.launcher import GROUPINGS
-from omni_bringup.procstat import pss_bytes
+from omni_bringup.procstat import pss_bytes, thread_cpu_seconds
 
 _TICK = os.sysconf("SC_CLK_TCK")
 _GROUP = re.compile(r"--group\x00([^\x00]+)")
@@ -113,23 +113,6 @@ class ProcessSampler:
                 todo.append(c)
         return out
 
-    @staticmethod
-    def _threads_cpu(pid: int) -> float:
-        total = 0
-        try:
-            tids = [t for t in os.listdir(f"/proc/{pid}/task") if t != str(pid)]
-        except OSError:
-            return 0.0
-        for tid in tids:
-            try:
-                with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
-                    stat = f.read()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(b")") + 2:].split()
-            total += int(fields[11]) + int(fields[12])
-        return total / _TICK
-
     def sample(self) -> dict[str, float]:
         """Read every descendant now; return the CPU seconds so far per group (and observer,
         and bench)."""
@@ -156,7 +139,7 @@ class ProcessSampler:
                 if m:
                     proc.group = m.group(1)
                 proc.cpu = max(proc.cpu, cpu)
-                proc.threads_cpu = max(proc.threads_cpu, self._threads_cpu(pid))
+                proc.threads_cpu = max(proc.threads_cpu, thread_cpu_seconds(pid)[1])
                 proc.hwm_kb = max(proc.hwm_kb, int(mem.get("VmHWM", "0 kB").split()[0]))
             self.peak_rss_kb = max(self.peak_rss_kb, rss_total)
             self.peak_pss_kb = max(self.peak_pss_kb, pss_total)

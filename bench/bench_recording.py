@@ -9,12 +9,15 @@ a recording made before).
    topic but the eight omni-camera images) beside it. The recording's cost is the recorder
    process's CPU time (user + system, from ``wait4``) as a fraction of the match's wall time
    (the target is under 5 %: the share of one core it takes from the match), and as a share of
-   the CPU time of every process of the match.
+   the CPU time of every process of the match; and per recorded message, split into the
+   recorder's start (before the match), its main thread and its other (DDS) threads during the
+   match (``/proc/<pid>/task``), and what it takes after SIGINT (last round, closing the file).
 2. A file the size of a 10-minute match: the game's recorded messages, topic by topic, repeated
    with shifted times to ``--minutes`` minutes of game at the recorded rates per sim second
    (the sim span is the recorded ``/clock``'s), written by
    :class:`omni_bringup.mcap_io.McapWriter` (zstd chunks, as the recorder writes). The figures
-   are the wall time of ``omni-replay info`` on it (a new process, as a person runs it), of
+   are the CPU time per message of writing it (the writer's micro-bench), the wall time of
+   ``omni-replay info`` on it (a new process, as a person runs it), of
    :func:`omni_bringup.mcap_io.read_info` in this process (target under 2 s), and of a scan of
    the same file cut in the middle (no summary: the case of a killed recorder).
 
@@ -38,6 +41,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from omni_bringup import mcap_io
+from omni_bringup.procstat import thread_cpu_seconds
 from omni_bringup.recorder import provenance, recorder_command
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,9 +62,12 @@ def record_match(path: Path, duration: float, domain_id: int) -> dict[str, float
     before = _cpu(resource.getrusage(resource.RUSAGE_CHILDREN))
     with open(path.with_suffix(".log"), "wb") as log:
         rec = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    up = during = (0.0, 0.0)
     try:
         time.sleep(3.0)  # up and looking for topics before the bridge's first tick
+        up = thread_cpu_seconds(rec.pid)
         game = play("per-robot", 1, domain_id, duration, 20.0 * duration + 120.0, "baseline")
+        during = thread_cpu_seconds(rec.pid)
     finally:
         rec.send_signal(signal.SIGINT)
         _pid, status, ru = os.wait4(rec.pid, 0)
@@ -70,7 +77,9 @@ def record_match(path: Path, duration: float, domain_id: int) -> dict[str, float
     match_cpu += _cpu(resource.getrusage(resource.RUSAGE_SELF))
     return {"sim_s": game["sim_seconds"], "wall_s": game["wall_seconds"],
             "recorder_cpu_s": recorder_cpu, "match_cpu_s": match_cpu,
-            "recorder_exit": float(rec.returncode)}
+            "recorder_exit": float(rec.returncode), "startup_cpu_s": sum(up),
+            "main_cpu_s": during[0] - up[0], "threads_cpu_s": during[1] - up[1],
+            "close_cpu_s": recorder_cpu - sum(during)}
 
 
 def sim_span(src: Path) -> float:
@@ -84,13 +93,13 @@ def sim_span(src: Path) -> float:
 def synthesize(src: Path, out: Path, minutes: float) -> tuple[int, float]:
     """``src`` repeated to ``minutes`` minutes of game at its rates per sim second, log times
     spread as in a real-time game, a chunk a second as the recorder closes them in a real-time
-    game; (messages, seconds to write)."""
+    game; (messages, CPU seconds to write them)."""
     info = mcap_io.read_info(src)
     sim_s = sim_span(src)
     span = max(info.end_ns - info.start_ns, 1)
     scale = sim_s * 1e9 / span  # wall ns of the loaded lockstep run -> game ns
     msgs = list(mcap_io.read_messages(src))
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU, not wall: a loaded machine does not inflate it
     writer = mcap_io.McapWriter(out, compression="zstd", flush_period=1e9,
                                 library="bench_recording")
     writer.add_metadata(mcap_io.METADATA_NAME, info.metadata.get(mcap_io.METADATA_NAME, {}))
@@ -112,7 +121,7 @@ def synthesize(src: Path, out: Path, minutes: float) -> tuple[int, float]:
             written += 1
         shift += round(sim_s * 1e9)
     writer.close()
-    return written, time.perf_counter() - t0
+    return written, time.process_time() - t0
 
 
 def record(rec: Path, args: argparse.Namespace) -> None:
@@ -126,6 +135,12 @@ def record(rec: Path, args: argparse.Namespace) -> None:
           f"{r['recorder_exit']:.0f}, warnings: {info.warnings or 'none'}")
     print(f"match: {r['sim_s']:.1f} s sim in {r['wall_s']:.1f} s wall; CPU of the match's "
           f"processes {r['match_cpu_s']:.1f} s, of the recorder {r['recorder_cpu_s']:.2f} s")
+    n = max(info.message_count, 1)
+    print(f"recorder CPU: {r['startup_cpu_s']:.2f} s starting (before the match), "
+          f"{r['main_cpu_s']:.2f} s main thread + {r['threads_cpu_s']:.2f} s other (DDS) threads "
+          f"during it ({1e6 * r['main_cpu_s'] / n:.1f} + {1e6 * r['threads_cpu_s'] / n:.1f} us "
+          f"per message), {r['close_cpu_s']:.2f} s after SIGINT; "
+          f"{1e6 * r['recorder_cpu_s'] / n:.1f} us per message in all")
     print(f"recording cost: {100 * r['recorder_cpu_s'] / r['wall_s']:.2f} % of the match "
           f"wall time (target < 5 %), {100 * r['recorder_cpu_s'] / r['match_cpu_s']:.2f} % "
           "of the match's CPU time")
@@ -154,7 +169,8 @@ def main() -> int:
         print(f"== synthesizing {args.minutes:.0f} minutes from it ...", flush=True)
         n, write_s = synthesize(rec, big, args.minutes)
         size = big.stat().st_size
-        print(f"wrote {n} messages, {size / 1e6:.1f} MB, in {write_s:.1f} s")
+        print(f"wrote {n} messages, {size / 1e6:.1f} MB, in {write_s:.1f} s CPU "
+              f"({1e6 * write_s / max(n, 1):.2f} us per message: McapWriter.write and the loop)")
         t0 = time.perf_counter()
         proc = subprocess.run([sys.executable, "-m", "omni_bringup.replay", "info", str(big)],
                               cwd=ROOT, capture_output=True, text=True)

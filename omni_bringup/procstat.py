@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ProcessSample", "pss_bytes", "sample"]
+__all__ = ["ProcessSample", "pss_bytes", "sample", "thread_cpu_seconds"]
 
 _TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -49,3 +49,26 @@ def pss_bytes(pid: int) -> int:
         return 0
     return next((int(line.split()[1]) * 1024 for line in rollup.splitlines()
                  if line.startswith("Pss:")), 0)
+
+
+def thread_cpu_seconds(pid: int) -> tuple[float, float]:
+    """User + system CPU s of ``pid``'s main thread and of all its other threads together (in
+    an rclpy process: the DDS threads) from ``/proc/<pid>/task``; (0, 0) when it is gone."""
+    main = other = 0
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return 0.0, 0.0
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
+                stat = f.read()
+        except OSError:
+            continue  # the thread ended
+        fields = stat[stat.rindex(b")") + 2:].split()
+        ticks = int(fields[11]) + int(fields[12])
+        if tid == str(pid):
+            main += ticks
+        else:
+            other += ticks
+    return main / _TICKS, other / _TICKS

@@ -11,9 +11,12 @@ system clock, taken when the sample reached the recorder's reader, not when the 
 it, so the order of topics in a lockstep run is kept); ``publish_time`` is the message's
 ``header.stamp`` when its type starts with a Header (a Clock: its time), else the log time.
 
-Messages are taken in rounds every ``batch_period`` (50 ms): a wake-up per message would cost a
+Messages are taken in rounds every ``batch_period`` (200 ms): a wake-up per message would cost a
 wait set of every recorded topic per message (a 4v4 game: 134 topics, about 6700 messages per sim
-second); the log times are the DDS reception times, so they do not change.
+second), and each round costs that wait set and an empty take per topic that had messages (in
+one process, rounds of 65 messages cost ~2.4 us per message more than rounds of 260: 50 ms
+against 200 ms of a match); the log times are the DDS reception times, so they do not change,
+and a topic's queue (``queue_depth``) holds 5000 Hz of it between two rounds.
 
 SIGINT/SIGTERM (the process runner takes what arrived, then destroys the node) write the
 summary and the footer. A chunk
@@ -156,7 +159,7 @@ class RecorderNode(OmniNode):
               min=0.05, max=60.0),
         Param("queue_depth", 1000, "subscription queue per topic (keep last)", min=1,
               max=100000, read_only=True),
-        Param("batch_period", 0.05, "wall seconds between two rounds that take what arrived "
+        Param("batch_period", 0.2, "wall seconds between two rounds that take what arrived "
               "(0: a round per wake-up, which costs a wait set per message); log times are "
               "DDS reception times, so a later take changes none", min=0.0, max=1.0,
               read_only=True),

@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from omni_bringup.procstat import pss_bytes, sample
+from omni_bringup.procstat import pss_bytes, sample, thread_cpu_seconds
 
 
 def test_sample_reads_memory_and_cpu_of_a_live_process_and_none_of_a_dead_one() -> None:
@@ -27,3 +27,29 @@ def test_sample_reads_memory_and_cpu_of_a_live_process_and_none_of_a_dead_one() 
     assert sample(child.pid) is None
     assert pss_bytes(child.pid) == 0
     del block
+
+
+def test_thread_cpu_splits_the_main_thread_from_the_others() -> None:
+    import threading
+
+    _main, other0 = thread_cpu_seconds(os.getpid())
+    spun, done = threading.Event(), threading.Event()
+
+    def spin_then_wait() -> None:  # CPU in a thread that is not the main one, still alive
+        sum(range(20_000_000))
+        spun.set()
+        done.wait(30)
+
+    worker = threading.Thread(target=spin_then_wait)
+    worker.start()
+    spun.wait(30)
+    main1, other1 = thread_cpu_seconds(os.getpid())
+    sum(range(20_000_000))  # and in the main thread
+    main2, other2 = thread_cpu_seconds(os.getpid())
+    done.set()
+    worker.join()
+    assert other1 - other0 > 0.1, (other0, other1)
+    assert main2 - main1 > 0.1 and other2 - other1 < main2 - main1, (main1, main2, other2)
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    assert thread_cpu_seconds(child.pid) == (0.0, 0.0)
