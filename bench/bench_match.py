@@ -141,7 +141,7 @@ class ProcessSampler:
             rss_total += got.rss_bytes // 1024
             pss_total += got.pss_bytes // 1024
             proc.cpu = max(proc.cpu, got.cpu_seconds)
-            proc.threads_cpu = max(proc.threads_cpu, procstat.threads_cpu_seconds(pid))
+            proc.threads_cpu = max(proc.threads_cpu, procstat.thread_cpu_seconds(pid)[1])
             proc.hwm_kb = max(proc.hwm_kb, got.hwm_bytes // 1024)
         self.peak_rss_kb = max(self.peak_rss_kb, rss_total)
         self.peak_pss_kb = max(self.peak_pss_kb, pss_total)

@@ -12,7 +12,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ProcessSample", "cpu_seconds", "pss_bytes", "sample", "threads_cpu_seconds"]
+__all__ = ["ProcessSample", "cpu_seconds", "pss_bytes", "sample", "thread_cpu_seconds"]
 
 _TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -45,16 +45,6 @@ def cpu_seconds(pid: int) -> float | None:
     return None if got is None or got[0] == "Z" else got[1]
 
 
-def threads_cpu_seconds(pid: int) -> float:
-    """CPU time of ``pid``'s threads but its main one (DDS, OpenCV, BLAS), s; 0 when gone."""
-    try:
-        tids = [t for t in os.listdir(f"/proc/{pid}/task") if t != str(pid)]
-    except OSError:
-        return 0.0
-    return sum(got[1] for t in tids
-               if (got := _stat_cpu(f"/proc/{pid}/task/{t}/stat")) is not None)
-
-
 def sample(pid: int) -> ProcessSample | None:
     """``pid``'s memory and CPU time now, or None when it is gone (or a zombie)."""
     try:
@@ -78,3 +68,22 @@ def pss_bytes(pid: int) -> int:
         return 0
     return next((int(line.split()[1]) * 1024 for line in rollup.splitlines()
                  if line.startswith("Pss:")), 0)
+
+
+def thread_cpu_seconds(pid: int) -> tuple[float, float]:
+    """User + system CPU s of ``pid``'s main thread and of all its other threads together (in
+    an rclpy process: the DDS threads) from ``/proc/<pid>/task``; (0, 0) when it is gone."""
+    main = other = 0.0
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return 0.0, 0.0
+    for tid in tids:
+        got = _stat_cpu(f"/proc/{pid}/task/{tid}/stat")
+        if got is None:
+            continue  # the thread ended
+        if tid == str(pid):
+            main += got[1]
+        else:
+            other += got[1]
+    return main, other

@@ -6,9 +6,8 @@ import os
 import subprocess
 import sys
 import threading
-import time
 
-from omni_bringup.procstat import cpu_seconds, pss_bytes, sample, threads_cpu_seconds
+from omni_bringup.procstat import cpu_seconds, pss_bytes, sample, thread_cpu_seconds
 
 
 def test_sample_reads_memory_and_cpu_of_a_live_process_and_none_of_a_dead_one() -> None:
@@ -30,31 +29,30 @@ def test_sample_reads_memory_and_cpu_of_a_live_process_and_none_of_a_dead_one() 
     assert sample(child.pid) is None
     assert pss_bytes(child.pid) == 0
     assert cpu_seconds(child.pid) is None
-    assert threads_cpu_seconds(child.pid) == 0.0
     del block
 
 
-def test_the_cheap_cpu_reading_counts_the_whole_process_and_the_threads_reading_the_others(
-        ) -> None:
-    pid = os.getpid()
-    main0, threads0 = cpu_seconds(pid), threads_cpu_seconds(pid)
-    assert main0 is not None
+def test_thread_cpu_splits_the_main_thread_from_the_others() -> None:
+    _main, other0 = thread_cpu_seconds(os.getpid())
     spun, done = threading.Event(), threading.Event()
 
-    def spin() -> None:  # CPU in a thread that is not the main one, which then stays alive
-        end = time.thread_time() + 0.3
-        while time.thread_time() < end:
-            pass
+    def spin_then_wait() -> None:  # CPU in a thread that is not the main one, still alive
+        sum(range(20_000_000))
         spun.set()
-        done.wait()
+        done.wait(30)
 
-    worker = threading.Thread(target=spin)
+    worker = threading.Thread(target=spin_then_wait)
     worker.start()
-    spun.wait()
-    try:
-        threads1, main1 = threads_cpu_seconds(pid), cpu_seconds(pid)
-    finally:
-        done.set()
-        worker.join()
-    assert main1 is not None and main1 - main0 >= 0.2
-    assert threads1 - threads0 >= 0.2
+    spun.wait(30)
+    main1, other1 = thread_cpu_seconds(os.getpid())
+    sum(range(20_000_000))  # and in the main thread
+    main2, other2 = thread_cpu_seconds(os.getpid())
+    whole = cpu_seconds(os.getpid())  # the cheap reading: every thread's, the worker's too
+    done.set()
+    worker.join()
+    assert other1 - other0 > 0.1, (other0, other1)
+    assert whole is not None and whole >= main2 + other1 - 0.05, (whole, main2, other1)
+    assert main2 - main1 > 0.1 and other2 - other1 < main2 - main1, (main1, main2, other2)
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    assert thread_cpu_seconds(child.pid) == (0.0, 0.0)
