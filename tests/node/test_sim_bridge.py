@@ -80,8 +80,11 @@ def test_constant_voltages_of_eq_19_move_the_robot_as_the_dynamics_model(ros: Ro
 
 
 def _run(seed: int, ros: RosHarness, seconds: float = 10.0) -> str:
-    """10 s of 8 robots driven by their own (seeded, noisy) encoders; a hash of ground truth."""
-    bridge = _bridge(ros, seed=seed, slip_noise=0.02)
+    """10 s of 8 robots driven by their own (seeded, noisy) encoders; a hash of ground truth.
+    A tick waits up to 30 wall s for its commands: with _bridge's 0.5 s, a stall of the test's
+    process (seen once, in a serial run of the whole suite) closed a tick without them, and the
+    run was no longer the seed's alone."""
+    bridge = _bridge(ros, seed=seed, slip_noise=0.02, lockstep_timeout=30.0)
     truth = ros.subscribe(GroundTruth, "/sim/ground_truth", qos.STREAM)
 
     def policy(ns: str, msg: JointState) -> tuple[float, float, float]:
