@@ -148,30 +148,39 @@ def _specs(plant: str, tasks: Sequence[Task], seed: int) -> list[Any]:
     return specs
 
 
-def run(plant: str, grouping: str, seed: int, domain_id: int, timeout: float,
-        sim_seconds: float) -> dict[str, Any]:
+def _observer_node(domain_id: int) -> tuple[Any, Any, Any]:
+    """The runner's own rclpy context on ``domain_id``, its ``match_observer`` node and a lean
+    executor spinning it: (context, node, executor). No rclpy signal handlers: the runner's own
+    take SIGINT and SIGTERM (main, play), before the supervisor can see a node that stopped on
+    the same signal (seen: "cyan/central died")."""
     import rclpy
-    from omni_msgs.msg import GroundTruth, MotionStatus
     from rclpy.context import Context
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
+    from omni_runtime.executor import LeanExecutor
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("match_observer", context=context)
+    executor = LeanExecutor(context=context)
+    executor.add_node(node)
+    return context, node, executor
+
+
+def run(plant: str, grouping: str, seed: int, domain_id: int, timeout: float,
+        sim_seconds: float) -> dict[str, Any]:
+    from omni_msgs.msg import GroundTruth, MotionStatus
+
     from omni_bringup.launcher import Supervisor, group_nodes
     from omni_runtime import qos
-    from omni_runtime.executor import LeanExecutor
 
     tasks = _tasks()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     specs = _specs(plant, tasks, seed)
     os.environ.update(env)
-    context = Context()
-    # no rclpy signal handlers: the runner's own take SIGINT and SIGTERM (main, play), before
-    # the supervisor can see a node that stopped on the same signal (seen: "cyan/central died")
-    rclpy.init(context=context, domain_id=domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
-    observer = Node("match_observer", context=context)
-    executor = LeanExecutor(context=context)
-    executor.add_node(observer)
+    context, observer, executor = _observer_node(domain_id)
     truth: list[Any] = []
     done: dict[str, float] = {}
     observer.create_subscription(GroundTruth, "/sim/ground_truth", truth.append, qos.STREAM)
@@ -467,16 +476,11 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     second and at each command), in the runner's loop (bench_match snapshots CPU counters)."""
     import resource
 
-    import rclpy
     from omni_msgs.msg import RefereeState
-    from rclpy.context import Context
-    from rclpy.node import Node
-    from rclpy.signals import SignalHandlerOptions
 
     from omni_bringup.launcher import Supervisor, group_nodes
     from omni_bringup.match_stats import rotations_per_minute, summarize
     from omni_bringup.stack import robot_stack, sim_spec, team_stack
-    from omni_runtime.executor import LeanExecutor
     from sim_bridge.world import default_robots
 
     for label, table in (("cyan", cyan), ("magenta", opponent)):
@@ -516,15 +520,8 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         from omni_bringup.foxglove import FoxgloveBridge
 
         bridge = FoxgloveBridge(foxglove)
-    context = Context()
-    # no rclpy signal handlers: the runner's own take SIGINT and SIGTERM (main, play), before
-    # the supervisor can see a node that stopped on the same signal (seen: "cyan/central died")
-    rclpy.init(context=context, domain_id=domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = Node("match_observer", context=context)
-    executor = LeanExecutor(context=context)
+    context, node, executor = _observer_node(domain_id)
     executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
-    executor.add_node(node)
     seen = Observer(node, names, bridge, on_state)
     supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None)
     bar = Progress(duration) if progress else None

@@ -73,6 +73,7 @@ __all__ = ["TeamLinkNode", "envelope_from_msg", "envelope_msg"]
 
 _PRESETS = {"STATE": qos.STATE, "LATCHED": qos.LATCHED, "STREAM": qos.STREAM}
 
+
 def envelope_msg(env: Envelope) -> SignedEnvelope:
     return SignedEnvelope(topic=env.topic, type_name=env.type_name, sender=env.sender,
                           key_id=env.key_id, sequence=env.sequence,
