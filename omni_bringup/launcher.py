@@ -19,13 +19,6 @@ in the process, :mod:`omni_runtime.intra`) and keeps the others as in ``per-robo
 ``per-node`` gives every node its own process, ``single`` runs everything in one. The supervisor
 restarts a process that dies (back-off 0.2 s doubling to 2 s; not one that refused its
 configuration), and on SIGINT/SIGTERM stops every process: SIGINT first, SIGKILL after a grace time.
-
-A process killed by a signal (SIGKILL, a crash) is restarted with :data:`CRASH_RESTART_ENV`:
-UDP loopback as its only DDS transport, no shared memory. Fast DDS 2.14's shared-memory transport
-can leave a subscriber restarted after a SIGKILL matched but without data (eProsima/Fast-DDS
-issues 5053 and 5469, open; seen here with the omni-camera images); over UDP it gets them. It
-costs the restarted process a little CPU a message; a process that exited on its own is
-restarted as it was started.
 """
 
 from __future__ import annotations
@@ -51,7 +44,7 @@ from omni_bringup.registry import resolve
 from omni_runtime.names import TEAMS
 from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, split_ros_args
 
-__all__ = ["CRASH_RESTART_ENV", "GROUPINGS", "Supervisor", "group_nodes", "load_plan", "main"]
+__all__ = ["GROUPINGS", "Supervisor", "group_nodes", "load_plan", "main"]
 
 GROUPINGS = ("per-robot", "per-team", "per-node", "single")
 _PR_SET_PDEATHSIG = 1
@@ -116,11 +109,6 @@ def _die_with_parent(launcher_pid: int) -> None:
         os._exit(1)
 
 
-#: Added to the environment of a process restarted after a signal killed it (module docstring),
-#: unless the environment names the transports itself.
-CRASH_RESTART_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
-
-
 @dataclass
 class _Child:
     name: str
@@ -130,7 +118,6 @@ class _Child:
     backoff: float = 0.2
     restart_at: float | None = None
     restarts: int = 0
-    crashed: bool = False  # the last one died of a signal
     pids: list[int] = field(default_factory=list)
 
 
@@ -166,11 +153,8 @@ class Supervisor:
     def _spawn(self, child: _Child) -> None:
         cmd = [sys.executable, "-m", "omni_runtime", "--plan", str(child.plan),
                "--group", child.name]
-        env = self._env
-        if child.crashed:
-            env = {**CRASH_RESTART_ENV, **env}
         child.proc = subprocess.Popen(
-            cmd, env=env, preexec_fn=functools.partial(_die_with_parent, os.getpid()))
+            cmd, env=self._env, preexec_fn=functools.partial(_die_with_parent, os.getpid()))
         child.started = time.monotonic()
         child.restart_at = None
         child.pids.append(child.proc.pid)
@@ -193,7 +177,6 @@ class Supervisor:
                 continue
             if child.restart_at is None:
                 how = f"signal {-code}" if code < 0 else f"exit code {code}"
-                child.crashed = code < 0
                 if code == EXIT_BAD_CONFIG:
                     self.failed = f"{child.name} refused its configuration ({how})"
                     self.exit_code = EXIT_BAD_CONFIG

@@ -101,10 +101,6 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
         again = _wait(lambda: (c := _children(launcher.pid)) and len(c) == processes
                       and victim not in c and c, 20.0, "the killed process to be restarted")
         assert set(again) - set(first), "no new process was started"
-        # the restarted one talks UDP only (CRASH_RESTART_ENV), the others as they started
-        for pid in again:
-            want = env.get("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4" if pid not in first else None)
-            assert _environ(pid).get("FASTDDS_BUILTIN_TRANSPORTS") == want, (pid, first)
         _chain_works(ros, pub, inbox, 2.0)  # the restarted process does its work
 
         launcher.send_signal(signal.SIGINT)
@@ -115,11 +111,6 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
         if launcher.poll() is None:
             launcher.kill()
             launcher.wait()
-
-
-def _environ(pid: int) -> dict[str, str]:
-    raw = Path(f"/proc/{pid}/environ").read_bytes()
-    return dict(kv.split("=", 1) for kv in raw.decode(errors="replace").split("\0") if "=" in kv)
 
 
 def _is_zombie(pid: int) -> bool:
