@@ -18,7 +18,10 @@ Groupings (DESIGN.md "Processes"): ``per-robot`` (default) puts each ``group`` i
 in the process, :mod:`omni_runtime.intra`) and keeps the others as in ``per-robot``,
 ``per-node`` gives every node its own process, ``single`` runs everything in one. The supervisor
 restarts a process that dies (back-off 0.2 s doubling to 2 s; not one that refused its
-configuration), and on SIGINT/SIGTERM stops every process: SIGINT first, SIGKILL after a grace time.
+configuration), and on SIGINT/SIGTERM stops every process: SIGINT first, SIGKILL after a grace
+time. It gives each process it starts a DDS participant id, in turn from
+:data:`omni_runtime.dds_profile.SUPERVISED_IDS`, so that a restarted process does not take its
+dead predecessor's (and with it its shared-memory port: see that module).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import functools
+import itertools
 import math
 import os
 import signal
@@ -41,6 +45,7 @@ from typing import Any
 import yaml
 
 from omni_bringup.registry import resolve
+from omni_runtime.dds_profile import PARTICIPANT_ID_VAR, SUPERVISED_IDS
 from omni_runtime.names import TEAMS
 from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, split_ros_args
 
@@ -119,6 +124,7 @@ class _Child:
     restart_at: float | None = None
     restarts: int = 0
     pids: list[int] = field(default_factory=list)
+    participant_id: int | None = None
 
 
 class Supervisor:
@@ -143,6 +149,7 @@ class Supervisor:
         self.failed: str | None = None
         self.exit_code = 0
         self.children: list[_Child] = []
+        self._ids = itertools.cycle(SUPERVISED_IDS)
         for i, (name, specs) in enumerate(groups.items()):
             plan = self._dir / f"group{i}.yaml"
             plan.write_text(yaml.safe_dump(
@@ -150,11 +157,28 @@ class Supervisor:
                  "nodes": [asdict(s) for s in specs]}))
             self.children.append(_Child(name, plan))
 
+    def _next_id(self) -> int | None:
+        """The next DDS participant id of :data:`~omni_runtime.dds_profile.SUPERVISED_IDS`
+        in turn that no live child holds, so a restarted process never gets its dead
+        predecessor's; None (Fast DDS picks) when the live children hold them all."""
+        held = {c.participant_id for c in self.children
+                if c.proc is not None and c.proc.poll() is None}
+        for _ in SUPERVISED_IDS:
+            pid = next(self._ids)
+            if pid not in held:
+                return pid
+        return None
+
     def _spawn(self, child: _Child) -> None:
         cmd = [sys.executable, "-m", "omni_runtime", "--plan", str(child.plan),
                "--group", child.name]
+        child.participant_id = self._next_id()
+        env = dict(self._env)
+        env.pop(PARTICIPANT_ID_VAR, None)
+        if child.participant_id is not None:
+            env[PARTICIPANT_ID_VAR] = str(child.participant_id)
         child.proc = subprocess.Popen(
-            cmd, env=self._env, preexec_fn=functools.partial(_die_with_parent, os.getpid()))
+            cmd, env=env, preexec_fn=functools.partial(_die_with_parent, os.getpid()))
         child.started = time.monotonic()
         child.restart_at = None
         child.pids.append(child.proc.pid)

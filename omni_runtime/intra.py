@@ -11,10 +11,11 @@ chain of callbacks runs in one round), and goes to DDS only when a reader in ano
 matched (or the topic is latched, so that a late joiner still gets it).
 
 The process's DDS participant is created with Fast DDS's ``fastdds.ignore_local_endpoints``
-property (:func:`profile_file`), so DDS never delivers a message of the process to itself as
-well: exactly one copy arrives, from either path. Messages from other processes arrive through
-DDS as before. Publisher and subscription match counts include the local peers, so code that
-waits for its peers (the simulator's lockstep start) sees the same numbers as without.
+property (:func:`omni_runtime.dds_profile.process_profile`), so DDS never delivers a message of
+the process to itself as well: exactly one copy arrives, from either path. Messages from other
+processes arrive through DDS as before. Publisher and subscription match counts include the
+local peers, so code that waits for its peers (the simulator's lockstep start) sees the same
+numbers as without.
 
 Rules this puts on nodes (all of omni-soccer's keep them): never change a message after
 publishing it, and never change a received one; both may be shared. It is on only in processes
@@ -27,17 +28,11 @@ must not share a process with intra-process delivery on.
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import os
-import tempfile
 import threading
 import time
 import weakref
-import xml.etree.ElementTree as ET
 from collections import deque
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from rclpy.publisher import Publisher
@@ -45,93 +40,16 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rclpy.subscription import Subscription
 
-__all__ = ["PROFILE_VARS", "IntraProcess", "IntraPublisher", "enable", "for_context",
-           "is_standalone_profile", "profile_file"]
-
-#: The environment variables that name a Fast DDS profile file (the first is the one set here).
-PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-
-_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <profiles>
-    <participant profile_name="omni_intra_process" is_default_profile="true">
-      <rtps>
-        <propertiesPolicy>
-          <properties>
-            <property>
-              <name>fastdds.ignore_local_endpoints</name>
-              <value>true</value>
-            </property>
-          </properties>
-        </propertiesPolicy>
-      </rtps>
-    </participant>
-  </profiles>
-</dds>
-"""
+__all__ = ["IntraProcess", "IntraPublisher", "enable", "for_context"]
 
 _registry: weakref.WeakKeyDictionary[Any, IntraProcess] = weakref.WeakKeyDictionary()
 
 
-def profile_file(base: str | None = None) -> Path:
-    """The Fast DDS profile of a process with intra-process delivery: :data:`_PROFILE`, or the
-    user's profile file ``base`` with the property added to its default participant profile
-    (the loopback-only one of the team hosts, say). Written once per content, in the temp dir.
-    A ``base`` that cannot be read or parsed raises ``ValueError``."""
-    text = _PROFILE if not base else _merged(base)
-    path = _profile_path(text)
-    if not path.exists() or path.read_text() != text:
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-    return path
-
-
-def _profile_path(text: str) -> Path:
-    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
-    return Path(tempfile.gettempdir()) / f"omni-intra-process-{os.getuid()}-{digest}.xml"
-
-
-def is_standalone_profile(path: str) -> bool:
-    """Whether ``path`` is :func:`profile_file`'s own profile, not one merged into a user's:
-    it sets nothing but the property (no transports, no discovery)."""
-    return path == str(_profile_path(_PROFILE))
-
-
-def _merged(base: str) -> str:
-    ns = "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"
-    ET.register_namespace("", ns)
-    try:
-        root = ET.fromstring(Path(base).read_text())
-    except (OSError, ET.ParseError) as err:
-        raise ValueError(f"Fast DDS profile {base}: {err}") from None
-    q = functools.partial("{{{}}}{}".format, ns)
-    profiles = root if root.tag == q("profiles") else root.find(q("profiles"))
-    if profiles is None:
-        raise ValueError(f"Fast DDS profile {base}: no <profiles> element")
-    ours = ET.fromstring(_PROFILE).find(f"{q('profiles')}/{q('participant')}")
-    assert ours is not None
-    defaults = [p for p in profiles.iter(q("participant"))
-                if p.get("is_default_profile") == "true"]
-    if not defaults:
-        profiles.append(ours)
-        return ET.tostring(root, encoding="unicode")
-    path = ("rtps", "propertiesPolicy", "properties")
-    prop = ours.find("/".join(map(q, (*path, "property"))))
-    assert prop is not None
-    for participant in defaults:
-        parent = participant
-        for tag in path:
-            child = parent.find(q(tag))
-            parent = child if child is not None else ET.SubElement(parent, q(tag))
-        parent.append(prop)
-    return ET.tostring(root, encoding="unicode")
-
-
 def enable(context: Any) -> IntraProcess:
     """Turn intra-process delivery on for the nodes created in ``context`` from now on. The
-    caller has set :func:`profile_file` as the Fast DDS default profile before the context's
-    participant exists (``rclpy.init``), or every local message would arrive twice."""
+    caller has set :func:`~omni_runtime.dds_profile.process_profile`'s file as the Fast DDS
+    default profile before the context's participant exists (``rclpy.init``), or every local
+    message would arrive twice."""
     intra = _registry.get(context)
     if intra is None:
         intra = _registry[context] = IntraProcess()

@@ -22,6 +22,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from omni_runtime import intra
+from omni_runtime.dds_profile import (
+    PARTICIPANT_ID_VAR,
+    PROFILE_VARS,
+    participant_id_from_env,
+    process_profile,
+)
 from omni_runtime.executor import LeanExecutor
 from omni_runtime.params import ParameterError
 
@@ -74,25 +80,37 @@ def run_nodes(
 
     ``intra_process`` hands messages between the process's nodes over directly, not through
     DDS (:mod:`omni_runtime.intra`), where there is more than one node and the executor is the
-    lean one; ``OMNI_INTRA_PROCESS=0`` in the environment turns it off. A Fast DDS profile the
-    environment names is kept, with intra-process delivery's property added (one that cannot be
-    parsed: delivery stays off, said on stderr).
+    lean one; ``OMNI_INTRA_PROCESS=0`` in the environment turns it off. The process's Fast DDS
+    profile is :func:`omni_runtime.dds_profile.process_profile`'s: a shared-memory segment
+    big enough for camera images, intra-process delivery's property, and the participant id
+    the supervisor gives a restarted process. A profile the environment names is kept, with
+    the property and the id added (one that cannot be parsed is used as it is: delivery stays
+    off, said on stderr).
     """
     context = Context()
     intra_process = (intra_process and executor != "stock" and len(specs) > 1
                      and os.environ.get("OMNI_INTRA_PROCESS", "1") != "0")
-    named = next((v for v in intra.PROFILE_VARS if os.environ.get(v)), intra.PROFILE_VARS[0])
+    named = next((v for v in PROFILE_VARS if os.environ.get(v)), PROFILE_VARS[0])
     given = os.environ.get(named)
-    if intra_process:
-        try:
-            profile = intra.profile_file(given)
-        except ValueError as err:
-            print(f"warning: intra-process delivery off: {err}", file=sys.stderr, flush=True)
-            intra_process = False
-    if intra_process:
+    try:  # the supervisor's, for this process alone (not for any child of it)
+        participant_id = participant_id_from_env()
+    except ValueError as err:
+        print(f"warning: {err}; Fast DDS picks the id", file=sys.stderr, flush=True)
+        participant_id = None
+    os.environ.pop(PARTICIPANT_ID_VAR, None)
+    try:
+        profile = process_profile(given, intra_process=intra_process,
+                                  participant_id=participant_id)
+    except ValueError as err:
+        print(f"warning: {err}; the profile is used as it is: intra-process delivery off, "
+              "Fast DDS picks the participant id", file=sys.stderr, flush=True)
+        intra_process = False
+        profile = None
+    if profile is not None:
         # read when the context's DDS participant is made (with the first node); the user's
         # value is put back after that, so that no child process inherits ours
         os.environ[named] = str(profile)
+    if intra_process:
         intra.enable(context)
     rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
                signal_handler_options=SignalHandlerOptions.NO)
@@ -115,7 +133,7 @@ def run_nodes(
                        parameter_overrides=spec.parameters)
             nodes.append(node)
             spinner.add_node(node)
-            if intra_process:
+            if profile is not None:
                 if given is None:
                     os.environ.pop(named, None)
                 else:

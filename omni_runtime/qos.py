@@ -33,10 +33,12 @@ IMAGE = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Commands (voltages, kicks, motion goals): every one matters, in order.
+#: Commands (voltages, kicks, motion goals): every one matters, in order. Depth 50 (0.5 s of
+#: voltages at 100 Hz) for the writer's history, as for SENSOR: with 10, the fault test's
+#: recorder lost 4 voltages in a row once, with a lint run beside it on the 2 cores.
 COMMAND = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=50,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -49,7 +49,8 @@ from omni_msgs.msg import LocalWorld, SignedEnvelope
 from rclpy.clock import Clock, ClockType
 from rclpy.serialization import deserialize_message, serialize_message
 
-from omni_runtime import intra, qos
+from omni_runtime import qos
+from omni_runtime.dds_profile import PROFILE_VARS, is_own_profile
 from omni_runtime.names import ROBOTS, TEAMS, parse_robot_namespace
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError
@@ -186,9 +187,9 @@ class TeamLinkNode(OmniNode):
             raise self._fail("radio_domain", f"value {local} is the local domain; allowed: "
                              "another domain id, so local nodes never join the radio")
         discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
-        # the intra-process profile (omni_runtime.intra) says nothing of discovery
-        profile = next((os.environ[v] for v in intra.PROFILE_VARS if os.environ.get(v)
-                        and not intra.is_standalone_profile(os.environ[v])), "")
+        # the process's own profile (omni_runtime.dds_profile) says nothing of discovery
+        profile = next((os.environ[v] for v in PROFILE_VARS if os.environ.get(v)
+                        and not is_own_profile(os.environ[v])), "")
         if discovery == "LOCALHOST":
             self.get_logger().warning(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: Fast DDS still listens on every "
@@ -212,7 +213,7 @@ class TeamLinkNode(OmniNode):
         """The radio half (:mod:`team_link.radio`): a child process on ``radio_domain``; a
         thread reads what it hears."""
         # the radio half must not inherit the host's Fast DDS profile
-        env = {k: v for k, v in os.environ.items() if k not in intra.PROFILE_VARS}
+        env = {k: v for k, v in os.environ.items() if k not in PROFILE_VARS}
         env.update(ROS_DOMAIN_ID=str(self.params["radio_domain"]),
                    ROS_AUTOMATIC_DISCOVERY_RANGE=self.params["radio_discovery"])
         self._radio_cmd = [sys.executable, "-m", "team_link.radio", "--team", self.team,

@@ -3,7 +3,8 @@ counter to 300, 100 Hz, from when it has two readers) and latches /intra/latched
 counts what it gets on /intra/data (from ``source`` in-process, and from the test in its own
 process) and on /intra/latched;
 ``late`` subscribes to /intra/latched 1 s after the start. Each second the sink reports on
-/intra/report as JSON (std_msgs/String)."""
+/intra/report as JSON (std_msgs/String), with the sizes of the shared-memory segments the
+process maps (:mod:`omni_runtime.dds_profile`)."""
 
 from __future__ import annotations
 
@@ -67,7 +68,17 @@ class Sink(OmniNode):
             "latched": self.latched, "late_latched": LATE_LATCHED,
             "publishers_seen": self.sub.get_publisher_count(),
             "profile_env": os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE"),
+            "shm_segments": _shm_segments(),
         })))
+
+
+def _shm_segments() -> list[int]:
+    """The sizes of the Fast DDS shared-memory segments this process maps (its own and its
+    peers'; not the ports)."""
+    with open("/proc/self/maps") as f:
+        names = {line.split()[-1] for line in f if "/dev/shm/fastrtps_" in line}
+    return sorted(os.stat(n).st_size for n in names
+                  if "fastrtps_port" not in n and os.path.exists(n))
 
 
 class Late(OmniNode):

@@ -2,7 +2,8 @@
 message arrives exactly once, messages from other processes still arrive, readers elsewhere still
 get the local ones, latched state reaches a late local subscriber, and match counts include the
 local peers; also under a Fast DDS profile of the user's (the team hosts' loopback-only one),
-which is kept."""
+which is kept. The process's shared-memory segment is omni_runtime.dds_profile's, whether
+intra-process delivery is on or off, and a user's profile keeps its own transports."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import pytest
 from std_msgs.msg import String, UInt32
 
 from omni_runtime import qos
+from omni_runtime.dds_profile import SHM_SEGMENT_BYTES
 from omni_runtime.testing import RosHarness
 from team_link.core import localhost_profile
 
@@ -71,3 +73,7 @@ def test_each_message_arrives_once_from_either_path(ros: RosHarness, intra: str)
     # the source in the process and the test's publisher
     assert report["publishers_seen"] == 2, report
     assert report["remote_got"] == list(range(1, 301))
+    if "profile" in intra:  # the loopback-only profile's transport is UDP alone
+        assert report["shm_segments"] == [], report
+    else:  # its own segment (the test's participant, a peer, may map one of the default size)
+        assert max(report["shm_segments"]) >= SHM_SEGMENT_BYTES, report

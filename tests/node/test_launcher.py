@@ -19,6 +19,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from sensor_msgs.msg import JointState
 
 from motor_board.emulator import BoardEmulator, PtyBoard
+from omni_runtime.dds_profile import SUPERVISED_IDS
 from omni_runtime.node import sec_to_stamp
 from omni_runtime.process import EXIT_BAD_CONFIG
 from omni_runtime.testing import RosHarness
@@ -102,6 +103,14 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
                       and victim not in c and c, 20.0, "the killed process to be restarted")
         assert set(again) - set(first), "no new process was started"
         _chain_works(ros, pub, inbox, 2.0)  # the restarted process does its work
+        # the first processes took the supervisor's first participant ids, the restarted one
+        # the next, not its predecessor's (omni_runtime.dds_profile): seen by its own
+        # shared-memory port, the user traffic one (7400 + 250 x domain + 11 + 2 x id)
+        (restarted,) = set(again) - set(first)
+        port = 7411 + 250 * int(env["ROS_DOMAIN_ID"]) + 2 * SUPERVISED_IDS[processes]
+        maps = Path(f"/proc/{restarted}/maps").read_text()
+        assert f"fastrtps_port{port}" in maps, (port, sorted(set(
+            m.rsplit("/", 1)[-1] for m in maps.split() if "fastrtps_port" in m)))
 
         launcher.send_signal(signal.SIGINT)
         assert launcher.wait(timeout=20) == 0

@@ -4,7 +4,7 @@ A short lockstep match, one node per process (``per-node`` grouping, built from
 :mod:`omni_bringup.stack` and the launcher's :class:`~omni_bringup.launcher.Supervisor`): the
 pybullet sim with the referee, cyan r1's whole stack (vision, odometry, localization, control,
 kicker, Role Engine), cyan's world model and AI Core, and the recorder. One process after
-another is killed with SIGKILL, each node kind once (but vision, below), the sim first (it is
+another is killed with SIGKILL, each node kind once, the sim first (it is
 the world: the restarted one starts the match over at t = 0, and the robot's nodes must follow
 the jump back).
 Checked for each:
@@ -21,20 +21,19 @@ Checked for each:
   recorder was complete), and the ground truth has every tick of both the killed sim's
   timeline and the restarted one's.
 
-Left out, open: the vision process. Its restarted process sometimes never gets an image (no
-observations within 60 s: 3 of 5 quiet runs two sessions ago, 1 of 5 the next; this session 0 of
-12 with vision added, then 1 of 6 with restarts over UDP loopback instead of shared memory,
-a workaround since reverted as it did not prevent it). The cause is not known. Candidates:
-Fast DDS 2.14's shared-memory transport after a subscriber's SIGKILL (eProsima/Fast-DDS issues
-5053 and 5469, open), and reliable 170 kB samples over UDP, which a KEEP_LAST 5 writer at
-several times real time may replace before a restarted reader has all their fragments.
+The vision kill used to be left out: its restarted process sometimes never got an image (no
+observations within 60 s; 1 to 3 runs of 5 in earlier sessions). Two Fast DDS shared-memory
+faults were behind it: the simulator's 512 kiB segment, which a killed reader's lost buffers
+filled, and a restarted process on its predecessor's port. Every process now has a 16 MiB
+segment, and the supervisor gives each process a participant id of its own
+(:mod:`omni_runtime.dds_profile`, which says what was measured).
 
 The recording is a match's (:func:`omni_bringup.match.image_topics` left out, as omni-match
 does). Found, open: around one of the kills the raw image stream (240 x 240 rgb8 at 30 Hz, the
 only large messages) stops reaching the recorder for about 3 s (seen: 87 images lost in one of
 three runs, every other topic complete); the earlier ~2 s losses on other shallow streams were
-not seen again. Unconfirmed cause: a killed subscriber of the images holds the writer's Fast DDS
-shared-memory buffers until its death is noticed.
+not seen again. The likely cause, the segment a killed reader's buffers filled, is the one
+fixed above.
 """
 
 from __future__ import annotations
@@ -59,6 +58,7 @@ from omni_msgs.msg import (
     MotorVoltages,
     RoleAssignment,
     TeamWorldModel,
+    VisionObservations,
 )
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -92,6 +92,7 @@ KILLED_AT: list[int] = []
 #: on the control path); the Role Engine's and AI Core's topics are latched: a restarted one
 #: publishes its first goal or assignment before it has discovered the test's subscriber
 KILLS: dict[str, tuple[str, str, Any, bool]] = {
+    "vision": ("cyan/r1/vision", f"{NS}/observations", VisionObservations, False),
     "kicker": ("cyan/r1/kicker", f"{NS}/kicker_status", KickerState, False),
     "role_engine": ("cyan/r1/role_engine", f"{NS}/motion_goal", MotionGoal, False),
     "world_model": ("cyan/world_model", "/cyan/team_world_model", TeamWorldModel, False),

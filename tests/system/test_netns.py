@@ -207,7 +207,22 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
 
     venue.wait(lambda: all(assigned(r) for r in ROBOTS), 15,
                "a role assignment for both robots on each robot's localhost")
-    time.sleep(3.0)  # the stranger has been at it since its host came up
+    # the stranger has been at it since its host came up; what it replays and forges it has
+    # heard first, which on a loaded machine can take a while (seen: none of it had reached
+    # r2 after a fixed 3 s, in a run of the whole suite): until each robot's link has
+    # rejected some of every kind (at most 60 s)
+    reasons = ("forged", "replayed", "wrong key", "untagged")
+
+    def all_kinds_rejected() -> bool:
+        for robot in ROBOTS:
+            links = [r["values"] for r in venue.records(robot, "link")
+                     if r["name"] == f"/cyan/{robot}/team_link"]
+            if not links or any(_rejected(links[-1]).get(k, 0) < 1 for k in reasons):
+                return False
+        return True
+
+    venue.wait(all_kinds_rejected, 60, "every kind of the stranger's messages rejected",
+               lambda: f"r2's link: {venue.records('r2', 'link')[-1:]}")
 
     # (a) the stranger moved no motor and changed no role
     venue.stop("stranger")
@@ -225,7 +240,7 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
                  if r["name"] == f"/cyan/{robot}/team_link"]
         assert links, f"{robot}: no diagnostics of its team link"
         rejected = _rejected(links[-1])
-        for reason in ("forged", "replayed", "wrong key", "untagged"):
+        for reason in reasons:
             assert rejected.get(reason, 0) >= 1, f"{robot}: {reason} not counted: {links[-1]}"
         assert any(k.startswith("untagged: plain") for k in rejected), links[-1]
         accepted_from = {k for k in links[-1] if k.startswith("accepted from")}

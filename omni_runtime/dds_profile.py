@@ -1,0 +1,217 @@
+"""The Fast DDS profile of every process :func:`omni_runtime.process.run_nodes` runs.
+
+Fast DDS reads its default participant profile from the file ``FASTRTPS_DEFAULT_PROFILES_FILE``
+names when a process's participant is made. :func:`process_profile` writes the file for a
+process (to the temp dir, once per content) with what the stack needs of Fast DDS:
+
+* **A shared-memory segment of** :data:`SHM_SEGMENT_BYTES` (16 MiB; Fast DDS's default is
+  512 kiB). Fast DDS copies every message a process sends over shared memory into that
+  process's own segment. A reader killed (SIGKILL) leaves some of those buffers taken: the
+  ones it was processing, and the ones queued on its port until a new process on that port
+  takes them (Fast DDS 2.14; eProsima/Fast-DDS issues 5053 and 5469 are of this family). A
+  camera image of 240 x 240 rgb8 is 173 kB: a default segment holds three, so one or two such
+  losses leave no room for an image, and the writer (the simulator) sends no image to anyone
+  again, a restarted vision included, while its small messages still fit.
+* **A participant id** (``OMNI_DDS_PARTICIPANT_ID``; without it Fast DDS takes the lowest one
+  free), which the launcher's supervisor gives each process it starts, in turn from
+  :data:`SUPERVISED_IDS`. A participant's ports follow from its id. With the lowest free id a
+  restarted process took its dead predecessor's, and its shared-memory port; now and then
+  Fast DDS 2.14 then deletes that port's segment and makes a new one, while its peers keep
+  writing into the one they have open (the bug eProsima/Fast-DDS pull request 4728 fixes):
+  nothing reaches the new process on that port again. Taken in turn, an id comes back only
+  after the 23 others, and the new holder of a dead port frees what was queued on it. With
+  more live processes than ids (a 4v4 per-node grouping) the rest get Fast DDS's pick.
+* **Intra-process delivery's property** (``fastdds.ignore_local_endpoints``,
+  :mod:`omni_runtime.intra`), when the process has it on.
+
+Measured (one image writer at 300 Hz, two readers, and a third SIGKILLed and restarted every
+4 s; a restart fails when it gets no image in 4 s):
+
+* 512 kiB, lowest free id (Fast DDS's defaults): in one run the writer stalled for every
+  reader at the first kill; another got stuck for good at the 26th (13 of 40 failed);
+* 8 MiB, lowest free id: the 51st restart failed, and of two readers started next, the one on
+  the dead port got no image and the one on a new id got all of them;
+* 16 MiB, a new id every time (60 to 119): the writer stalled for good at the 35th restart,
+  the segment full of what was queued on 34 dead ports;
+* 16 MiB, ids 8 to 31 in turn (this module): 63 of 63 restarts got images, the other readers
+  kept their rate; at the 64th the writer stalled for good. What killed readers hold adds up
+  (about 260 kB a kill here): a process's segment outlasts some 60 kills of its image readers
+  at ten times the camera's rate, and a restarted writer starts with a new one.
+
+A profile the environment names is the user's (the team hosts' loopback-only one, say): it is
+kept, transports and all, with only the property and the id added. With
+``FASTDDS_BUILTIN_TRANSPORTS`` set (the venue's UDPv4-only hosts, :mod:`omni_bringup.venue`)
+no transports are set either.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+__all__ = [
+    "PARTICIPANT_ID_VAR",
+    "PROFILE_VARS",
+    "SHM_SEGMENT_BYTES",
+    "SUPERVISED_IDS",
+    "is_own_profile",
+    "participant_id_from_env",
+    "process_profile",
+]
+
+#: The environment variables that name a Fast DDS profile file (the first is the one set here).
+PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+#: The shared-memory segment of a process (module docstring: why this size).
+SHM_SEGMENT_BYTES = 16 * 1024 * 1024
+#: The environment variable with a process's participant id (module docstring).
+PARTICIPANT_ID_VAR = "OMNI_DDS_PARTICIPANT_ID"
+#: The ids the launcher's supervisor gives the processes it starts, in turn (module docstring).
+#: 0 to 7 are left to the processes that take the lowest free one (a test's, omni-match's
+#: observer, ros2 tools); under 32, as rmw_fastrtps's localhost discovery sends to the ports of
+#: ids 0 to 31 only (measured: two participants of ids 33 and 34 never found each other, 31
+#: and 32 did). An id some other process took is no harm: Fast DDS moves to free ports.
+SUPERVISED_IDS = range(8, 32)
+
+_NS = "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"
+_PREFIX = "omni-dds"
+
+_TRANSPORTS = f"""
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>omni_shm</transport_id>
+        <type>SHM</type>
+        <segment_size>{SHM_SEGMENT_BYTES}</segment_size>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>omni_udp</transport_id>
+        <type>UDPv4</type>
+      </transport_descriptor>
+    </transport_descriptors>"""
+
+_USER_TRANSPORTS = """
+        <userTransports>
+          <transport_id>omni_shm</transport_id>
+          <transport_id>omni_udp</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>"""
+
+_PROPERTY = """
+        <propertiesPolicy>
+          <properties>
+            <property>
+              <name>fastdds.ignore_local_endpoints</name>
+              <value>true</value>
+            </property>
+          </properties>
+        </propertiesPolicy>"""
+
+
+def participant_id_from_env() -> int | None:
+    """``OMNI_DDS_PARTICIPANT_ID`` (unset or empty: None); ValueError for anything but an id
+    of 0 to 119."""
+    text = os.environ.get(PARTICIPANT_ID_VAR, "").strip()
+    if not text:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 119:
+        raise ValueError(f"{PARTICIPANT_ID_VAR}={text!r}: a participant id is 0 to 119")
+    return value
+
+
+def _own(transports: bool, intra_process: bool, participant_id: int | None) -> str:
+    """The profile of a process whose environment names none."""
+    pid = ("" if participant_id is None else
+           f"\n        <participantID>{participant_id}</participantID>")
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="{_NS}">
+  <profiles>{_TRANSPORTS if transports else ""}
+    <participant profile_name="omni_process" is_default_profile="true">
+      <rtps>{pid}{_USER_TRANSPORTS if transports else ""}{_PROPERTY if intra_process else ""}
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+
+
+def process_profile(base: str | None, *, intra_process: bool,
+                    participant_id: int | None = None) -> Path | None:
+    """The profile file a process is to run with (module docstring), or None: keep ``base``
+    as it is (or Fast DDS's defaults, when ``base`` is None and there is nothing to set).
+
+    ``base`` is the profile the environment names (None or "": none). One that cannot be read
+    or parsed raises ``ValueError`` when something is to be added to it."""
+    if base:
+        if not intra_process and participant_id is None:
+            return None
+        return _written(_merged(base, intra_process, participant_id), merged=True)
+    transports = not os.environ.get("FASTDDS_BUILTIN_TRANSPORTS")
+    if not (transports or intra_process or participant_id is not None):
+        return None
+    return _written(_own(transports, intra_process, participant_id), merged=False)
+
+
+def is_own_profile(path: str) -> bool:
+    """Whether ``path`` is one of :func:`process_profile`'s files not merged into a user's:
+    transports and the property at most, nothing of discovery."""
+    name = Path(path).name
+    return (Path(path).parent == Path(tempfile.gettempdir())
+            and name.startswith(f"{_PREFIX}-{os.getuid()}-") and "-merged-" not in name)
+
+
+def _written(text: str, *, merged: bool) -> Path:
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+    kind = "merged-" if merged else ""
+    path = Path(tempfile.gettempdir()) / f"{_PREFIX}-{os.getuid()}-{kind}{digest}.xml"
+    if not path.exists() or path.read_text() != text:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    return path
+
+
+def _merged(base: str, intra_process: bool, participant_id: int | None) -> str:
+    """The user's profile ``base`` with the property and the participant id added to its
+    default participant (or a default participant of them alone added, when it has none)."""
+    ET.register_namespace("", _NS)
+    try:
+        root = ET.fromstring(Path(base).read_text())
+    except (OSError, ET.ParseError) as err:
+        raise ValueError(f"Fast DDS profile {base}: {err}") from None
+    q = functools.partial("{{{}}}{}".format, _NS)
+    profiles = root if root.tag == q("profiles") else root.find(q("profiles"))
+    if profiles is None:
+        raise ValueError(f"Fast DDS profile {base}: no <profiles> element")
+    ours = ET.fromstring(_own(False, intra_process, participant_id)).find(
+        f"{q('profiles')}/{q('participant')}")
+    assert ours is not None
+    defaults = [p for p in profiles.iter(q("participant"))
+                if p.get("is_default_profile") == "true"]
+    if not defaults:
+        profiles.append(ours)
+        return ET.tostring(root, encoding="unicode")
+    ours_rtps = ours.find(q("rtps"))
+    assert ours_rtps is not None
+    for participant in defaults:
+        rtps = participant.find(q("rtps"))
+        if rtps is None:
+            rtps = ET.SubElement(participant, q("rtps"))
+        for element in ours_rtps:
+            if element.tag == q("participantID"):
+                for old in rtps.findall(q("participantID")):
+                    rtps.remove(old)
+                rtps.insert(0, element)
+                continue
+            parent = rtps  # the property, under propertiesPolicy/properties
+            for tag in ("propertiesPolicy", "properties"):
+                child = parent.find(q(tag))
+                parent = child if child is not None else ET.SubElement(parent, q(tag))
+            parent.extend(element.iter(q("property")))
+    return ET.tostring(root, encoding="unicode")
