@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 import random
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -30,17 +32,37 @@ def test_every_custom_message_round_trips_between_processes(ros: RosHarness) -> 
             ros.wait_for_subscribers(pub, timeout=20.0)
         for cls in types:
             ros.wait_for_publishers(f"/roundtrip/{cls.__name__}/echo", timeout=20.0)
+        # a default message each way first, resent until its echo is back: the echo's writer
+        # may not have matched our reader yet when ours has matched its (seen: the first of
+        # three lost in a fresh clone's run of the whole suite)
+        for cls, pub, inbox in zip(types, pubs, inboxes, strict=True):
+            end = time.monotonic() + 20.0
+            while not inbox.messages:
+                assert time.monotonic() < end, f"no echo of a {cls.__name__} in 20 s"
+                pub.publish(cls())
+                ros.spin_for(0.25)
         for cls, pub in zip(types, pubs, strict=True):
             msgs = [_fill(cls, rng) for _ in range(3)]
             sent.append(msgs)
             for msg in msgs:
                 pub.publish(msg)
         for cls, inbox, msgs in zip(types, inboxes, sent, strict=True):
-            got = inbox.wait_count(3, timeout=20.0)
-            assert got == msgs, f"{cls.__name__} changed on the way"
+            ros.spin_until(functools.partial(_has_three, inbox, cls), timeout=20.0,
+                           what=f"3 filled {cls.__name__} echoes")
+            assert _filled(inbox.messages, cls) == msgs, f"{cls.__name__} changed on the way"
     finally:
         echo.terminate()
         echo.wait(timeout=10)
+
+
+def _has_three(inbox: Any, cls: type) -> bool:
+    return len(_filled(inbox.messages, cls)) >= 3
+
+
+def _filled(messages: list[Any], cls: type) -> list[Any]:
+    """The echoes but those of the warm-up (default) messages."""
+    default = cls()
+    return [m for m in messages if m != default]
 
 
 def _fill(cls: type, rng: random.Random) -> object:
