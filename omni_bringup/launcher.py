@@ -21,7 +21,8 @@ restarts a process that dies (back-off 0.2 s doubling to 2 s; not one that refus
 configuration), and on SIGINT/SIGTERM stops every process: SIGINT first, SIGKILL after a grace
 time. It gives each process it starts a DDS participant id, in turn from
 :data:`omni_runtime.dds_profile.SUPERVISED_IDS`, so that a restarted process does not take its
-dead predecessor's (and with it its shared-memory port: see that module).
+dead predecessor's (and with it its shared-memory port: see that module); after a process
+killed by a signal it removes the shared-memory segments left without an owner.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ from typing import Any
 import yaml
 
 from omni_bringup.registry import resolve
-from omni_runtime.dds_profile import PARTICIPANT_ID_VAR, SUPERVISED_IDS
+from omni_runtime.dds_profile import PARTICIPANT_ID_VAR, SUPERVISED_IDS, remove_dead_segments
 from omni_runtime.names import TEAMS
 from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, split_ros_args
 
@@ -213,8 +214,10 @@ class Supervisor:
                     self._log(self.failed)
                     child.proc = None
                     continue
+                gone = remove_dead_segments() if code < 0 else 0
                 self._log(f"{child.name} (pid {child.proc.pid}) died ({how}); "
-                          f"restarting in {child.backoff:.1f} s")
+                          f"restarting in {child.backoff:.1f} s"
+                          + (f"; {gone} dead DDS segments removed" if gone else ""))
                 child.restart_at = now + child.backoff
                 child.backoff = min(child.backoff * 2.0, 2.0)
             elif now >= child.restart_at:
@@ -238,6 +241,7 @@ class Supervisor:
                 self._log(f"pid {proc.pid} ignored SIGINT; killing it")
                 proc.kill()
                 proc.wait()
+                remove_dead_segments()
 
 
 def _real_robot(args: argparse.Namespace) -> list[NodeSpec]:

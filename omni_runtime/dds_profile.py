@@ -38,6 +38,12 @@ Measured (one image writer at 300 Hz, two readers, and a third SIGKILLed and res
   (about 260 kB a kill here): a process's segment outlasts some 60 kills of its image readers
   at ten times the camera's rate, and a restarted writer starts with a new one.
 
+A process killed by a signal leaves its segment in ``/dev/shm``, up to 16 MiB of memory until the
+machine restarts (Fast DDS never removes another process's; ``fastdds shm clean`` does by hand).
+:func:`remove_dead_segments` does what that command does, for the launcher's supervisor after a
+process of its has died: a segment whose lock file (``fastrtps_<id>_el``, which its owner holds
+locked with ``flock`` while it lives) can be locked has no owner any more. Ports are left alone.
+
 A profile the environment names is the user's (the team hosts' loopback-only one, say): it is
 kept, transports and all, with only the property and the id added. With
 ``FASTDDS_BUILTIN_TRANSPORTS`` set (the venue's UDPv4-only hosts, :mod:`omni_bringup.venue`)
@@ -46,10 +52,14 @@ no transports are set either.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import functools
 import hashlib
 import os
+import re
 import tempfile
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -61,6 +71,7 @@ __all__ = [
     "is_own_profile",
     "participant_id_from_env",
     "process_profile",
+    "remove_dead_segments",
 ]
 
 #: The environment variables that name a Fast DDS profile file (the first is the one set here).
@@ -215,3 +226,41 @@ def _merged(base: str, intra_process: bool, participant_id: int | None) -> str:
                 parent = child if child is not None else ET.SubElement(parent, q(tag))
             parent.extend(element.iter(q("property")))
     return ET.tostring(root, encoding="unicode")
+
+
+_SEGMENT = re.compile(r"fastrtps_[0-9a-f]{16}_el")
+
+
+def remove_dead_segments(folder: str = "/dev/shm", min_age: float = 10.0) -> int:
+    """Remove the Fast DDS shared-memory segments of this user whose owner is gone (module
+    docstring); return how many. One younger than ``min_age`` s is left: its owner may be
+    between making its lock file and locking it."""
+    removed = 0
+    now = time.time()
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return 0
+    for name in names:
+        if not _SEGMENT.fullmatch(name):
+            continue
+        lock = os.path.join(folder, name)
+        try:
+            fd = os.open(lock, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            info = os.fstat(fd)
+            if info.st_uid != os.getuid() or now - info.st_mtime < min_age:
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                continue  # its owner lives
+            for path in (lock.removesuffix("_el"), lock):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(path)
+            removed += 1
+        finally:
+            os.close(fd)
+    return removed

@@ -1,8 +1,12 @@
 """omni_runtime.dds_profile: the Fast DDS profile a process of the stack runs with (whether Fast
-DDS takes it is checked in a real process by tests/node/test_intra_process.py)."""
+DDS takes it is checked in a real process by tests/node/test_intra_process.py), and the sweep of
+dead processes' shared-memory segments (on real ones: tests/node/test_launcher.py)."""
 
 from __future__ import annotations
 
+import fcntl
+import os
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -14,6 +18,7 @@ from omni_runtime.dds_profile import (
     is_own_profile,
     participant_id_from_env,
     process_profile,
+    remove_dead_segments,
 )
 from team_link.core import localhost_profile
 
@@ -121,3 +126,36 @@ def test_a_participant_id_out_of_range_is_refused(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setenv(PARTICIPANT_ID_VAR, text)
     with pytest.raises(ValueError, match="0 to 119"):
         participant_id_from_env()
+
+
+def test_only_segments_without_a_living_owner_are_removed(tmp_path: Path) -> None:
+    def segment(name: str, age: float) -> Path:
+        (tmp_path / name).write_bytes(b"\0" * 64)
+        lock = tmp_path / f"{name}_el"
+        lock.touch()
+        old = time.time() - age
+        os.utime(lock, (old, old))
+        return lock
+
+    dead = segment("fastrtps_00000000000000aa", 60.0)
+    young = segment("fastrtps_00000000000000bb", 1.0)  # its owner may not have locked it yet
+    alive = segment("fastrtps_00000000000000cc", 60.0)
+    port = tmp_path / "fastrtps_port7411_el"  # ports are Fast DDS's business
+    port.touch()
+    os.utime(port, (time.time() - 60.0,) * 2)
+    other = tmp_path / "unrelated_el"
+    other.touch()
+    owner = os.open(alive, os.O_RDONLY)  # the owner holds its lock file locked while it lives
+    try:
+        fcntl.flock(owner, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        assert remove_dead_segments(str(tmp_path)) == 1
+    finally:
+        os.close(owner)
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert not dead.exists() and not (tmp_path / "fastrtps_00000000000000aa").exists(), left
+    assert young.exists() and alive.exists() and port.exists() and other.exists(), left
+    assert (tmp_path / "fastrtps_00000000000000cc").exists(), left
+    # its owner gone (the lock released), the next sweep takes it
+    assert remove_dead_segments(str(tmp_path)) == 1
+    assert not alive.exists()
+    assert remove_dead_segments(str(tmp_path / "missing")) == 0

@@ -98,10 +98,17 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
         _chain_works(ros, pub, inbox, 1.0)
 
         victim = min(first)
+        segment = _wait(lambda: _own_segment(victim), 10.0, "the victim's DDS segment")
+        if processes > 1:  # the supervisor removes a dead process's segment of 10 s or more
+            lock = segment.with_name(f"{segment.name}_el")
+            _wait(lambda: time.time() - lock.stat().st_mtime > 10.5, 30.0,
+                  "the victim's segment 10 s old")
         os.kill(victim, signal.SIGKILL)
         again = _wait(lambda: (c := _children(launcher.pid)) and len(c) == processes
                       and victim not in c and c, 20.0, "the killed process to be restarted")
         assert set(again) - set(first), "no new process was started"
+        if processes > 1:  # its shared-memory segment went with it (dds_profile)
+            assert not segment.exists(), segment
         _chain_works(ros, pub, inbox, 2.0)  # the restarted process does its work
         # the first processes took the supervisor's first participant ids, the restarted one
         # the next, not its predecessor's (omni_runtime.dds_profile): seen by its own
@@ -120,6 +127,19 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
         if launcher.poll() is None:
             launcher.kill()
             launcher.wait()
+
+
+def _own_segment(pid: int) -> Path | None:
+    """The Fast DDS shared-memory segment of ``pid``: the one whose lock file it holds."""
+    inodes = set()
+    for line in Path("/proc/locks").read_text().splitlines():
+        fields = line.split()
+        if len(fields) > 5 and fields[1] == "FLOCK" and fields[4] == str(pid):
+            inodes.add(int(fields[5].rsplit(":", 1)[1]))
+    for lock in Path("/dev/shm").glob("fastrtps_*_el"):
+        if "port" not in lock.name and lock.exists() and lock.stat().st_ino in inodes:
+            return lock.with_name(lock.name.removesuffix("_el"))
+    return None
 
 
 def _is_zombie(pid: int) -> bool:
