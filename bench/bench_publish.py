@@ -1,0 +1,161 @@
+"""What one cross-process message costs the publisher (issue 7: where the match's CPU goes).
+
+    python bench/bench_publish.py [--count 400] [--profile stack|default] [--domain-id 97]
+
+A reader process (this file with ``--reader``) subscribes to three topics the simulator publishes
+for every robot: ``sensor_msgs/Image`` (240 x 240 rgb8, the IMAGE QoS), ``sensor_msgs/JointState``
+(three encoders, SENSOR) and ``omni_msgs/KickerState`` (three heads, SENSOR). This process then
+publishes ``--count`` messages of each, 2 ms apart (one at a time, as in a lockstep tick), and
+prints the median wall time of: building the message in Python, ``publish(msg)``,
+``serialize_message`` (with a build) and ``publish(bytes)`` of the serialized message (rmw and
+Fast DDS alone).
+Both processes run with the stack's Fast DDS profile (:mod:`omni_runtime.dds_profile`) or with
+Fast DDS's defaults (``--profile default``). Prints figures; asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import functools
+import os
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def _kinds() -> dict[str, tuple[type, Callable[[], Any], Any]]:
+    import numpy as np
+    from omni_msgs.msg import KickerHead, KickerState
+    from sensor_msgs.msg import Image, JointState
+
+    from omni_runtime import qos
+
+    frame = np.random.default_rng(1).integers(0, 255, (240, 240, 3), np.uint8)
+
+    def image() -> Image:
+        m = Image(height=240, width=240, encoding="rgb8", step=720)
+        m.header.frame_id = "cyan/r1/base_link"
+        m.data = frame.tobytes()
+        return m
+
+    def joints() -> JointState:
+        m = JointState(name=["odo1", "odo2", "odo3"], position=[1.0, 2.0, 3.0])
+        m.header.frame_id = "cyan/r1/base_link"
+        return m
+
+    def kicker() -> KickerState:
+        m = KickerState(kicks=1, last_request_id=2, ball_head=KickerState.NO_HEAD)
+        m.heads = [KickerHead(angle=2.1 * i, charged=True, charge=0.5) for i in range(3)]
+        return m
+
+    return {"image": (Image, image, qos.IMAGE), "joint_states": (JointState, joints, qos.SENSOR),
+            "kicker_state": (KickerState, kicker, qos.SENSOR)}
+
+
+def _reader() -> None:
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node("bench_publish_reader")
+    for kind, (msg_type, _make, profile) in _kinds().items():
+        node.create_subscription(msg_type, f"/bench_publish/{kind}", lambda _m: None, profile)
+    with contextlib.suppress(KeyboardInterrupt, Exception):  # SIGTERM/SIGINT end it
+        rclpy.spin(node)
+
+
+def _serialized(make: Callable[[], Any]) -> bytes:
+    from rclpy.serialization import serialize_message
+
+    data: bytes = serialize_message(make())
+    return data
+
+
+def _two_steps(first: Callable[[], Any], then: Callable[[Any], None]) -> tuple[float, float]:
+    """Wall times of ``first()`` and of ``then`` on its value; then 2 ms of rest."""
+    t0 = time.perf_counter()
+    value = first()
+    t1 = time.perf_counter()
+    then(value)
+    t2 = time.perf_counter()
+    time.sleep(0.002)
+    return t1 - t0, t2 - t1
+
+
+def _median_us(values: list[float]) -> float:
+    return statistics.median(values) * 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--count", type=int, default=400, help="messages per kind and way")
+    ap.add_argument("--profile", choices=("stack", "default"), default="stack")
+    ap.add_argument("--domain-id", type=int, default=97)
+    ap.add_argument("--reader", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.reader:
+        _reader()
+        return
+    from omni_runtime.dds_profile import PROFILE_VARS, process_profile
+
+    env = {k: v for k, v in os.environ.items() if k not in PROFILE_VARS}
+    env.update(ROS_DOMAIN_ID=str(args.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
+    if args.profile == "stack":
+        env[PROFILE_VARS[0]] = str(process_profile(None, intra_process=False))
+    os.environ.clear()
+    os.environ.update(env)
+    reader = subprocess.Popen([sys.executable, __file__, "--reader"], env=env)
+    try:
+        _publish(args.count, args.profile)
+    finally:
+        reader.terminate()
+        reader.wait(timeout=10)
+
+
+def _publish(count: int, profile_name: str) -> None:
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node("bench_publish")
+    kinds = _kinds()
+    pubs = {k: node.create_publisher(t, f"/bench_publish/{k}", q)
+            for k, (t, _m, q) in kinds.items()}
+    end = time.monotonic() + 20.0
+    while any(p.get_subscription_count() < 1 for p in pubs.values()):
+        if time.monotonic() > end:
+            raise SystemExit("the reader process did not match within 20 s")
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(1.0)  # the reader matches us too
+    print(f"publish to one reader in another process, {profile_name} Fast DDS profile, "
+          f"median of {count} (us)")
+    print(f"{'message':14s} {'build':>7s} {'publish(msg)':>13s} {'serialize':>10s} "
+          f"{'publish(bytes)':>15s}")
+    for kind, (_type, make, _qos) in kinds.items():
+        pub = pubs[kind]
+        build, whole, ser, raw = [], [], [], []
+        for _ in range(count):
+            t_build, t_whole = _two_steps(make, pub.publish)
+            t_ser, t_raw = _two_steps(functools.partial(_serialized, make), pub.publish)
+            build.append(t_build)
+            whole.append(t_whole)
+            ser.append(t_ser)  # with the build, as above
+            raw.append(t_raw)
+        print(f"{kind:14s} {_median_us(build):7.0f} {_median_us(whole):13.0f} "
+              f"{_median_us(ser):10.0f} {_median_us(raw):15.0f}")
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
