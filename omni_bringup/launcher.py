@@ -103,6 +103,14 @@ def group_nodes(specs: Sequence[NodeSpec], grouping: str) -> dict[str, list[Node
     return groups
 
 
+def _child_setup(launcher_pid: int, batch: bool) -> None:
+    """Child side of fork: die with the launcher; with ``batch``, the SCHED_BATCH policy
+    (:class:`Supervisor`)."""
+    _die_with_parent(launcher_pid)
+    if batch:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+
+
 def _die_with_parent(launcher_pid: int) -> None:
     """Child side of fork: get SIGTERM when the launcher dies, even by SIGKILL. A launcher that
     died between the fork and the prctl would never send it: then the child exits at once."""
@@ -129,7 +137,16 @@ class _Child:
 
 
 class Supervisor:
-    """Starts one process per group, restarts the ones that die, stops them all on request."""
+    """Starts one process per group, restarts the ones that die, stops them all on request.
+
+    ``batch`` runs the processes under Linux's SCHED_BATCH policy: the scheduler takes them for
+    CPU-bound work and does not let one that a message wakes preempt the one running. For a
+    lockstep match (omni-match), whose pace is the CPU's and not the wall clock's: measured
+    with ``bench/bench_match.py --duration 20 --grouping per-robot``, three pairs run in turn
+    on a quiet machine, 0.66x, 0.57x, 0.52x under it against 0.55x, 0.55x, 0.47x without, and
+    2.56-3.11 CPU s per sim s against 2.99-3.41 (last session's two pairs: 0.58x, 0.45x against
+    0.49x, 0.49x). Not for a robot's processes that pace real motors.
+    """
 
     def __init__(
         self,
@@ -141,8 +158,10 @@ class Supervisor:
         grace: float = 5.0,
         executor: str = "lean",
         log: Any = None,
+        batch: bool = False,
     ) -> None:
         self._dir = Path(tempfile.mkdtemp(prefix="omni-launch-"))
+        self._batch = batch
         self._env = dict(os.environ if env is None else env)
         self._restart = restart
         self._grace = grace
@@ -179,7 +198,8 @@ class Supervisor:
         if child.participant_id is not None:
             env[PARTICIPANT_ID_VAR] = str(child.participant_id)
         child.proc = subprocess.Popen(
-            cmd, env=env, preexec_fn=functools.partial(_die_with_parent, os.getpid()))
+            cmd, env=env,
+            preexec_fn=functools.partial(_child_setup, os.getpid(), self._batch))
         child.started = time.monotonic()
         child.restart_at = None
         child.pids.append(child.proc.pid)

@@ -523,7 +523,9 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
     context, node, executor = _observer_node(domain_id)
     executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
     seen = Observer(node, names, bridge, on_state)
-    supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None)
+    # lockstep: the pace is the CPU's, so SCHED_BATCH (launcher.Supervisor: measured there)
+    supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None,
+                            batch=mode == "lockstep")
     bar = Progress(duration) if progress else None
     def cpu_now() -> float:
         return sum(u.ru_utime + u.ru_stime for u in (

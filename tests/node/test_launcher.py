@@ -184,3 +184,25 @@ def test_launcher_refuses_a_plan_and_a_board_together(tmp_path: Path) -> None:
                               capture_output=True, text=True, timeout=60)
         assert proc.returncode == EXIT_BAD_CONFIG, (args, proc.stderr)
         assert "omni-launch:" in proc.stderr
+
+
+@pytest.mark.parametrize("batch", [True, False])
+def test_supervisor_runs_its_processes_under_sched_batch_on_request(
+        ros: RosHarness, batch: bool) -> None:
+    from omni_bringup.launcher import Supervisor
+    from omni_runtime.process import NodeSpec
+
+    supervisor = Supervisor({"cyan/r1": [NodeSpec("omni_kinematics.node:OdometryNode",
+                                                   "odometry", NS)]},
+                            env=ros.env(), restart=False, batch=batch, log=lambda m: None)
+    supervisor.start()
+    try:
+        (child,) = supervisor.children
+        assert child.proc is not None
+        policy = os.sched_getscheduler(child.proc.pid)
+        assert policy == (os.SCHED_BATCH if batch else os.SCHED_OTHER), policy
+        # and the process works under it: its node comes up
+        ros.wait_for_publishers(f"{NS}/odom", timeout=20.0)
+    finally:
+        supervisor.stop()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the test's own process untouched
