@@ -28,6 +28,7 @@ killed by a signal it removes the shared-memory segments left without an owner.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import functools
 import itertools
@@ -108,7 +109,9 @@ def _child_setup(launcher_pid: int, batch: bool) -> None:
     (:class:`Supervisor`)."""
     _die_with_parent(launcher_pid)
     if batch:
-        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        # Linux's; where it is refused or missing the process runs as it would without
+        with contextlib.suppress(AttributeError, OSError):
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
 
 
 def _die_with_parent(launcher_pid: int) -> None:
