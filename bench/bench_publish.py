@@ -107,14 +107,13 @@ def main() -> None:
         return
     from omni_runtime.dds_profile import PROFILE_VARS, process_profile
 
-    env = {k: v for k, v in os.environ.items() if k not in PROFILE_VARS}
-    env.update(ROS_DOMAIN_ID=str(args.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
+    # both processes (the reader inherits it) on the profile asked for, nothing of the caller's
+    for var in (*PROFILE_VARS, "FASTDDS_BUILTIN_TRANSPORTS"):
+        os.environ.pop(var, None)
+    os.environ.update(ROS_DOMAIN_ID=str(args.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     if args.profile == "stack":
-        env[PROFILE_VARS[0]] = str(process_profile(None, intra_process=False))
-    os.environ.clear()
-    os.environ.update(env)
-    reader = subprocess.Popen([sys.executable, __file__, "--reader"], env=env)
+        os.environ[PROFILE_VARS[0]] = str(process_profile(None, intra_process=False))
+    reader = subprocess.Popen([sys.executable, __file__, "--reader"])
     try:
         _publish(args.count, args.profile)
     finally:

@@ -166,6 +166,7 @@ class Supervisor:
         self._dir = Path(tempfile.mkdtemp(prefix="omni-launch-"))
         self._batch = batch
         self._env = dict(os.environ if env is None else env)
+        self._env.pop(PARTICIPANT_ID_VAR, None)  # each child gets its own (_spawn)
         self._restart = restart
         self._grace = grace
         self._log = log or (lambda msg: print(f"[launch] {msg}", flush=True))
@@ -196,10 +197,8 @@ class Supervisor:
         cmd = [sys.executable, "-m", "omni_runtime", "--plan", str(child.plan),
                "--group", child.name]
         child.participant_id = self._next_id()
-        env = dict(self._env)
-        env.pop(PARTICIPANT_ID_VAR, None)
-        if child.participant_id is not None:
-            env[PARTICIPANT_ID_VAR] = str(child.participant_id)
+        env = self._env if child.participant_id is None else {
+            **self._env, PARTICIPANT_ID_VAR: str(child.participant_id)}
         child.proc = subprocess.Popen(
             cmd, env=env,
             preexec_fn=functools.partial(_child_setup, os.getpid(), self._batch))
@@ -257,6 +256,7 @@ class Supervisor:
         for proc in procs:
             proc.send_signal(signal.SIGINT)
         deadline = time.monotonic() + self._grace
+        killed = False
         for proc in procs:
             try:
                 proc.wait(timeout=max(0.0, deadline - time.monotonic()))
@@ -264,7 +264,9 @@ class Supervisor:
                 self._log(f"pid {proc.pid} ignored SIGINT; killing it")
                 proc.kill()
                 proc.wait()
-                remove_dead_segments()
+                killed = True
+        if killed:  # their segments are left without an owner
+            remove_dead_segments()
 
 
 def _real_robot(args: argparse.Namespace) -> list[NodeSpec]:

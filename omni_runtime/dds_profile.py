@@ -171,7 +171,7 @@ def process_profile(base: str | None, *, intra_process: bool,
 
 def is_own_profile(path: str) -> bool:
     """Whether ``path`` is one of :func:`process_profile`'s files not merged into a user's:
-    transports and the property at most, nothing of discovery."""
+    transports, the property and a participant id at most, nothing of discovery."""
     name = Path(path).name
     return (Path(path).parent == Path(tempfile.gettempdir())
             and name.startswith(f"{_PREFIX}-{os.getuid()}-") and "-merged-" not in name)

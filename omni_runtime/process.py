@@ -83,7 +83,7 @@ def run_nodes(
     lean one; ``OMNI_INTRA_PROCESS=0`` in the environment turns it off. The process's Fast DDS
     profile is :func:`omni_runtime.dds_profile.process_profile`'s: a shared-memory segment
     big enough for camera images, intra-process delivery's property, and the participant id
-    the supervisor gives a restarted process. A profile the environment names is kept, with
+    the supervisor gives each process it starts. A profile the environment names is kept, with
     the property and the id added (one that cannot be parsed is used as it is: delivery stays
     off, said on stderr).
     """
