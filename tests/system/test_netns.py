@@ -175,6 +175,13 @@ def venue(tmp_path: Path) -> Iterator[Any]:
         yield v
 
 
+def _link_values(venue: Any, host: str) -> list[dict[str, str]]:
+    """The diagnostics values of ``host``'s team link (``/cyan/team_link`` on the ground), in
+    the order they came."""
+    name = "/cyan/team_link" if host == "ground" else f"/cyan/{host}/team_link"
+    return [r["values"] for r in venue.records(host, "link") if r["name"] == name]
+
+
 def _rejected(values: dict[str, str]) -> dict[str, int]:
     return {k[len("rejected: "):]: int(v) for k, v in values.items()
             if k.startswith("rejected: ")}
@@ -215,8 +222,7 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
 
     def all_kinds_rejected() -> bool:
         for robot in ROBOTS:
-            links = [r["values"] for r in venue.records(robot, "link")
-                     if r["name"] == f"/cyan/{robot}/team_link"]
+            links = _link_values(venue, robot)
             if not links or any(_rejected(links[-1]).get(k, 0) < 1 for k in reasons):
                 return False
         return True
@@ -236,8 +242,7 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
         roles = venue.records(robot, "roles")
         assert all(r["seq"] != MARK_SEQ and set(r["roles"].values()) != {10} for r in roles)
         assert all(abs(r["x"] - MARK_X) > 1e-6 for r in venue.records(robot, "pose"))
-        links = [r["values"] for r in venue.records(robot, "link")
-                 if r["name"] == f"/cyan/{robot}/team_link"]
+        links = _link_values(venue, robot)
         assert links, f"{robot}: no diagnostics of its team link"
         rejected = _rejected(links[-1])
         for reason in reasons:
@@ -245,8 +250,7 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
         assert any(k.startswith("untagged: plain") for k in rejected), links[-1]
         accepted_from = {k for k in links[-1] if k.startswith("accepted from")}
         assert accepted_from == {"accepted from cyan/ground"}, links[-1]
-    ground_link = [r["values"] for r in venue.records("ground", "link")
-                   if r["name"] == "/cyan/team_link"]
+    ground_link = _link_values(venue, "ground")
     assert ground_link and _rejected(ground_link[-1]).get("untagged: plain "
                                                           "omni_msgs/msg/LocalWorld on the "
                                                           "radio", 0) >= 1, ground_link[-1:]
