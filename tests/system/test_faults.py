@@ -12,7 +12,13 @@ Checked for each:
 * the supervisor restarts it within 2 s of its death;
 * the match goes on: sim time keeps advancing, and the match ends at its duration;
 * when the process was on the control path (odometry, localization, control) the sim's watchdog
-  zeroed r1's voltages while it was down (``/diagnostics`` of ``/sim``, key ``zeroed``);
+  zeroed r1's voltages while it was down (``/diagnostics`` of ``/sim``, key ``zeroed``),
+  wherever the sim went on for more than ``WATCHDOG`` of sim time without r1's answer; at
+  least one of the three kills must have done so. Seen once in CI: the sim published nothing
+  for 2.4 wall s from the localization kill on (its once-a-second diagnostics too), and the
+  restarted localization answered the first tick after it, so no tick went unanswered long
+  enough. Holding the sim's time is what the watchdog is for, so that run was right and the
+  test wrong to demand a zeroing;
 * the restarted node works again: its output topic flows from the new process; a restarted
   world model or AI Core re-publishes its (latched) state from the next reports;
 * the recorder, never killed, lost no message: on every topic of one publisher at a time each
@@ -105,12 +111,18 @@ KILLS: dict[str, tuple[str, str, Any, bool]] = {
 _SHARED = {"/diagnostics", "/rosout", "/parameter_events"}
 
 
+#: sim s without r1's voltages before the sim zeroes them: two ticks
+WATCHDOG = 0.02
+DT = 0.01  # sim s per tick
+
+
 def _specs(path: Path) -> list[Any]:
     """The match. A silent robot's tick closes after ``lockstep_timeout`` = 0.1 wall s and
-    the watchdog zeroes it after 0.05 sim s (5 such ticks, 0.5 wall s): sooner than any
-    process comes back (the supervisor's 0.2 s back-off, then a Python start)."""
+    the watchdog zeroes it after ``WATCHDOG`` sim s (two such ticks, about 0.25 wall s):
+    sooner than any process comes back (the supervisor's 0.2 s back-off, then a Python
+    start of 0.5 s and more)."""
     specs = [sim_spec([NS], [START], 3, ball=[0.0, 0.0], markers_rate=0.0, duration=0.0,
-                      half_length=3600.0, lockstep_timeout=0.1, watchdog=0.05)]
+                      half_length=3600.0, lockstep_timeout=0.1, watchdog=WATCHDOG)]
     specs += robot_stack(NS, START, play=True)
     specs += team_stack("cyan", ["r1"])
     specs.append(recorder_spec(str(path), exclude=image_topics([NS]),
@@ -173,22 +185,36 @@ def _arrived(times: list[float], _msg: Any) -> None:
 
 
 def _kill(kind: str, child: Any, topic: str, control_path: bool, spin: Any, clock: list[float],
-          arrivals: list[float], zeroed: list[tuple[float, bool]], log: list[str]) -> str:
-    """SIGKILL ``child``'s process and check what the module docstring says; a report line."""
+          arrivals: list[float], zeroed: list[tuple[float, bool]],
+          voltages: list[tuple[float, float]], log: list[str]) -> tuple[str, bool]:
+    """SIGKILL ``child``'s process and check what the module docstring says; a report line,
+    and whether the watchdog had to zero r1 (the sim went on without its answer)."""
     sim_at_kill = clock[0]
     killed, restarted = _sigkill(kind, child, spin, log)
     # the new process's node works: its output flows again
     assert spin(60.0, lambda: any(a > restarted for a in arrivals)), \
         f"{kind}: nothing on {topic} after the restart (sim at {clock[0]:.2f} s)"
     back = min(a for a in arrivals if a > restarted)
-    if control_path:  # r1's voltages were zeroed meanwhile, and released once it was back
-        assert any(z for w, z in zeroed if w >= killed), \
-            f"{kind} down: the watchdog did not zero {NS} ({zeroed[-5:]})"
-        assert spin(20.0, lambda: any(not z for w, z in zeroed if w > back)), \
-            f"{kind} back: {NS} still zeroed"
-    assert clock[0] > sim_at_kill, f"the match stopped after {kind} was killed"
-    return (f"{kind}: restarted {restarted - killed:.2f} s after SIGKILL, output again after "
+    line = (f"{kind}: restarted {restarted - killed:.2f} s after SIGKILL, output again after "
             f"{back - killed:.2f} s, sim {sim_at_kill:.1f} -> {clock[0]:.1f} s")
+    tripped = False
+    if control_path:  # r1's voltages were zeroed meanwhile, and released once it was back
+        assert spin(60.0, lambda: any(w > restarted for w, _t in voltages)), \
+            f"{kind}: no voltages after the restart"
+        # in order of arrival: the last answer before the kill, the first after the restart
+        before = [t for w, t in voltages if w < killed][-1]
+        after = next(t for w, t in voltages if w > restarted)
+        silent = after - before - DT  # sim s the sim went on without r1's answer
+        tripped = silent > WATCHDOG + DT
+        if tripped:
+            assert any(z for w, z in zeroed if w >= killed), \
+                f"{kind} down {silent:.2f} s of sim time: the watchdog did not zero {NS} " \
+                f"({zeroed[-5:]})"
+            assert spin(20.0, lambda: any(not z for w, z in zeroed if w > back)), \
+                f"{kind} back: {NS} still zeroed"
+        line += f", r1 unanswered {silent:.2f} s of sim time" + (", zeroed" if tripped else "")
+    assert clock[0] > sim_at_kill, f"the match stopped after {kind} was killed"
+    return line, tripped
 
 
 def _sigkill(kind: str, child: Any, spin: Any, log: list[str]) -> tuple[float, float]:
@@ -272,10 +298,15 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
     try:
         assert spin(180.0, lambda: clock[0] > SIM_KILL_AT), f"the match did not start: {log}"
         report.append(_kill_sim(children["sim"], spin, clock, voltages, log))
+        trips = 0
         for kind, (name, topic, _type, control_path) in KILLS.items():
-            report.append(_kill(kind, children[name], topic, control_path, spin, clock,
-                                arrivals[topic], zeroed, log))
+            line, tripped = _kill(kind, children[name], topic, control_path, spin, clock,
+                                  arrivals[topic], zeroed, voltages, log)
+            report.append(line)
+            trips += tripped
             spin(1.0)
+        # the watchdog's zeroing was checked at least once (every run so far: at all three)
+        assert trips >= 1, report
         end = round(clock[0] + AFTER_KILLS, 2)
         future = AsyncParameterClient(ros.io, "/sim").set_parameters(
             [Parameter("duration", value=end)])
