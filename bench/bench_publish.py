@@ -4,7 +4,9 @@
 
 A reader process (this file with ``--reader``) subscribes to three topics the simulator publishes
 for every robot: ``sensor_msgs/Image`` (240 x 240 rgb8, the IMAGE QoS), ``sensor_msgs/JointState``
-(three encoders, SENSOR) and ``omni_msgs/KickerState`` (three heads, SENSOR). This process then
+(three encoders, SENSOR) and ``omni_msgs/KickerState`` (three heads, SENSOR), and one the
+localization publishes to its team's world model: ``omni_msgs/LocalWorld`` (a ball and seven
+obstacles, STATE). This process then
 publishes ``--count`` messages of each, 2 ms apart (one at a time, as in a lockstep tick), and
 prints the median wall time of: building the message in Python, ``publish(msg)``,
 ``serialize_message`` (with a build) and ``publish(bytes)`` of the serialized message (rmw and
@@ -34,7 +36,7 @@ if str(ROOT) not in sys.path:
 
 def _kinds() -> dict[str, tuple[type, Callable[[], Any], Any]]:
     import numpy as np
-    from omni_msgs.msg import KickerHead, KickerState
+    from omni_msgs.msg import KickerHead, KickerState, LocalWorld, WorldObject
     from sensor_msgs.msg import Image, JointState
 
     from omni_runtime import qos
@@ -57,8 +59,18 @@ def _kinds() -> dict[str, tuple[type, Callable[[], Any], Any]]:
         m.heads = [KickerHead(angle=2.1 * i, charged=True, charge=0.5) for i in range(3)]
         return m
 
+    def local_world() -> LocalWorld:
+        m = LocalWorld(team="cyan", robot="r1", pose_confidence=0.8, ball_visible=True)
+        m.header.frame_id = "field"
+        m.pose.covariance = [0.01] * 36
+        m.ball = WorldObject(kind=WorldObject.BALL, confidence=0.9, covariance=[0.01] * 4)
+        m.obstacles = [WorldObject(kind=WorldObject.OPPONENT, confidence=0.5,
+                                   covariance=[0.02] * 4) for _ in range(7)]
+        return m
+
     return {"image": (Image, image, qos.IMAGE), "joint_states": (JointState, joints, qos.SENSOR),
-            "kicker_state": (KickerState, kicker, qos.SENSOR)}
+            "kicker_state": (KickerState, kicker, qos.SENSOR),
+            "local_world": (LocalWorld, local_world, qos.STATE)}
 
 
 def _reader() -> None:

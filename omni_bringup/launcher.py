@@ -20,7 +20,7 @@ in the process, :mod:`omni_runtime.intra`) and keeps the others as in ``per-robo
 restarts a process that dies (back-off 0.2 s doubling to 2 s; not one that refused its
 configuration), and on SIGINT/SIGTERM stops every process: SIGINT first, SIGKILL after a grace
 time. It gives each process it starts a DDS participant id, in turn from
-:data:`omni_runtime.dds_profile.SUPERVISED_IDS`, so that a restarted process does not take its
+:func:`omni_runtime.dds_profile.supervised_ids`, so that a restarted process does not take its
 dead predecessor's (and with it its shared-memory port: see that module); after a process
 killed by a signal it removes the shared-memory segments left without an owner.
 """
@@ -47,7 +47,7 @@ from typing import Any
 import yaml
 
 from omni_bringup.registry import resolve
-from omni_runtime.dds_profile import PARTICIPANT_ID_VAR, SUPERVISED_IDS, remove_dead_segments
+from omni_runtime.dds_profile import PARTICIPANT_ID_VAR, remove_dead_segments, supervised_ids
 from omni_runtime.names import TEAMS
 from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec, split_ros_args
 
@@ -173,7 +173,9 @@ class Supervisor:
         self.failed: str | None = None
         self.exit_code = 0
         self.children: list[_Child] = []
-        self._ids = itertools.cycle(SUPERVISED_IDS)
+        #: the participant ids given in turn (supervised_ids: one per process and spares)
+        self.ids = supervised_ids(len(groups), self._env)
+        self._ids = itertools.cycle(self.ids)
         for i, (name, specs) in enumerate(groups.items()):
             plan = self._dir / f"group{i}.yaml"
             plan.write_text(yaml.safe_dump(
@@ -182,12 +184,12 @@ class Supervisor:
             self.children.append(_Child(name, plan))
 
     def _next_id(self) -> int | None:
-        """The next DDS participant id of :data:`~omni_runtime.dds_profile.SUPERVISED_IDS`
-        in turn that no live child holds, so a restarted process never gets its dead
-        predecessor's; None (Fast DDS picks) when the live children hold them all."""
+        """The next DDS participant id of :attr:`ids` in turn that no live child holds, so a
+        restarted process never gets its dead predecessor's; None (Fast DDS picks) when the
+        live children hold them all."""
         held = {c.participant_id for c in self.children
                 if c.proc is not None and c.proc.poll() is None}
-        for _ in SUPERVISED_IDS:
+        for _ in self.ids:
             pid = next(self._ids)
             if pid not in held:
                 return pid

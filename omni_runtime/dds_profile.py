@@ -14,13 +14,18 @@ process (to the temp dir, once per content) with what the stack needs of Fast DD
   again, a restarted vision included, while its small messages still fit.
 * **A participant id** (``OMNI_DDS_PARTICIPANT_ID``; without it Fast DDS takes the lowest one
   free), which the launcher's supervisor gives each process it starts, in turn from
-  :data:`SUPERVISED_IDS`. A participant's ports follow from its id. With the lowest free id a
+  :func:`supervised_ids`. A participant's ports follow from its id. With the lowest free id a
   restarted process took its dead predecessor's, and its shared-memory port; now and then
   Fast DDS 2.14 then deletes that port's segment and makes a new one, while its peers keep
   writing into the one they have open (the bug eProsima/Fast-DDS pull request 4728 fixes):
   nothing reaches the new process on that port again. Taken in turn, an id comes back only
-  after the 23 others, and the new holder of a dead port frees what was queued on it. With
-  more live processes than ids (a 4v4 per-node grouping) the rest get Fast DDS's pick.
+  after the others of the pool (24 for up to 8 processes, one per process and 16 more
+  beyond), and the new holder of a dead port frees what was queued on it.
+* **Discovery of every participant id** (``maxInitialPeersRange`` 120 on the UDP transport:
+  every id of a domain). Localhost discovery sends a participant's announcements to the
+  ports of the ids in that range; rmw_fastrtps's own is 32, and a 4v4 one process per node
+  (about 55) has more: the processes of ids 32 and up never found each other, and the match
+  stood still at 0.4 s of sim time for the 450 s of its timeout.
 * **Intra-process delivery's property** (``fastdds.ignore_local_endpoints``,
   :mod:`omni_runtime.intra`), when the process has it on.
 
@@ -33,10 +38,11 @@ Measured (one image writer at 300 Hz, two readers, and a third SIGKILLed and res
   the dead port got no image and the one on a new id got all of them;
 * 16 MiB, a new id every time (60 to 119): the writer stalled for good at the 35th restart,
   the segment full of what was queued on 34 dead ports;
-* 16 MiB, ids 8 to 31 in turn (this module): 63 of 63 restarts got images, the other readers
-  kept their rate; at the 64th the writer stalled for good. What killed readers hold adds up
-  (about 260 kB a kill here): a process's segment outlasts some 60 kills of its image readers
-  at ten times the camera's rate, and a restarted writer starts with a new one.
+* 16 MiB, ids 8 to 31 in turn (this module's pool for up to 8 processes): 63 of 63 restarts
+  got images, the other readers kept their rate; at the 64th the writer stalled for good.
+  What killed readers hold adds up (about 260 kB a kill here): a process's segment outlasts
+  some 60 kills of its image readers at ten times the camera's rate, and a restarted writer
+  starts with a new one.
 
 A process killed by a signal leaves its segment in ``/dev/shm``, up to 16 MiB of memory until the
 machine restarts (Fast DDS never removes another process's; ``fastdds shm clean`` does by hand).
@@ -61,17 +67,18 @@ import re
 import tempfile
 import time
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from pathlib import Path
 
 __all__ = [
     "PARTICIPANT_ID_VAR",
     "PROFILE_VARS",
     "SHM_SEGMENT_BYTES",
-    "SUPERVISED_IDS",
     "is_own_profile",
     "participant_id_from_env",
     "process_profile",
     "remove_dead_segments",
+    "supervised_ids",
 ]
 
 #: The environment variables that name a Fast DDS profile file (the first is the one set here).
@@ -80,12 +87,18 @@ PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE
 SHM_SEGMENT_BYTES = 16 * 1024 * 1024
 #: The environment variable with a process's participant id (module docstring).
 PARTICIPANT_ID_VAR = "OMNI_DDS_PARTICIPANT_ID"
-#: The ids the launcher's supervisor gives the processes it starts, in turn (module docstring).
-#: 0 to 7 are left to the processes that take the lowest free one (a test's, omni-match's
-#: observer, ros2 tools); under 32, as rmw_fastrtps's localhost discovery sends to the ports of
-#: ids 0 to 31 only (measured: two participants of ids 33 and 34 never found each other, 31
-#: and 32 did). An id some other process took is no harm: Fast DDS moves to free ports.
-SUPERVISED_IDS = range(8, 32)
+#: The first id the launcher's supervisor gives (:func:`supervised_ids`): 0 to 7 are left to the
+#: processes that take the lowest free one (a test's, omni-match's observer, ros2 tools). An id
+#: some other process took is no harm: Fast DDS moves to free ports.
+FIRST_SUPERVISED_ID = 8
+#: Participant ids localhost discovery reaches: rmw_fastrtps sends its announcements to the
+#: ports of ids 0 to 31 only; this module's UDP transport widens that to every id of a domain
+#: (``maxInitialPeersRange``; module docstring).
+DISCOVERED_IDS = 120
+_RMW_DISCOVERED_IDS = 32
+#: Ids of a pool beyond the supervisor's processes: a restarted process takes the next free
+#: one, and a dead process's id (its port) comes back only after these many others
+_SPARE_IDS = 16
 
 _NS = "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"
 _PREFIX = "omni-dds"
@@ -100,6 +113,7 @@ _TRANSPORTS = f"""
       <transport_descriptor>
         <transport_id>omni_udp</transport_id>
         <type>UDPv4</type>
+        <maxInitialPeersRange>{DISCOVERED_IDS}</maxInitialPeersRange>
       </transport_descriptor>
     </transport_descriptors>"""
 
@@ -119,6 +133,24 @@ _PROPERTY = """
             </property>
           </properties>
         </propertiesPolicy>"""
+
+
+def supervised_ids(processes: int, env: Mapping[str, str]) -> range:
+    """The participant ids a supervisor of ``processes`` processes gives them, in turn, with
+    ``env`` their environment (module docstring).
+
+    With this module's transports (no profile of the user's, no ``FASTDDS_BUILTIN_TRANSPORTS``),
+    discovery reaches every id: the pool holds one id per process and :data:`_SPARE_IDS` more
+    (at least 24), so a 4v4 one process per node (about 55) gets an id each. Otherwise the
+    transports are not this module's and rmw_fastrtps's localhost discovery reaches ids 0 to
+    31 only (measured: participants of ids 33 and 34 never found each other, 31 and 32 did):
+    the pool is 8 to 31, and beyond its 24 live processes the others get Fast DDS's pick."""
+    profile = next((env[v] for v in PROFILE_VARS if env.get(v)), "")
+    own = (not env.get("FASTDDS_BUILTIN_TRANSPORTS")
+           and (not profile or is_own_profile(profile)))
+    end = (min(DISCOVERED_IDS, FIRST_SUPERVISED_ID + max(24, processes + _SPARE_IDS)) if own
+           else _RMW_DISCOVERED_IDS)
+    return range(FIRST_SUPERVISED_ID, end)
 
 
 def participant_id_from_env() -> int | None:

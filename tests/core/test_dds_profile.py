@@ -13,12 +13,14 @@ from pathlib import Path
 import pytest
 
 from omni_runtime.dds_profile import (
+    DISCOVERED_IDS,
     PARTICIPANT_ID_VAR,
     SHM_SEGMENT_BYTES,
     is_own_profile,
     participant_id_from_env,
     process_profile,
     remove_dead_segments,
+    supervised_ids,
 )
 from team_link.core import localhost_profile
 
@@ -48,6 +50,11 @@ def test_a_process_without_a_profile_gets_the_big_shm_segment(
     shm = [t for t in root.iterfind(".//d:transport_descriptor", NS)
            if t.findtext("d:type", namespaces=NS) == "SHM"]
     assert [t.findtext("d:segment_size", namespaces=NS) for t in shm] == [str(SHM_SEGMENT_BYTES)]
+    udp = [t for t in root.iterfind(".//d:transport_descriptor", NS)
+           if t.findtext("d:type", namespaces=NS) == "UDPv4"]
+    # localhost discovery reaches every participant id of the domain, not rmw's 0 to 31
+    assert [t.findtext("d:maxInitialPeersRange", namespaces=NS) for t in udp] == [
+        str(DISCOVERED_IDS)]
     participant = _participant(path)
     ids = {t.text for t in root.iterfind(".//d:transport_descriptor/d:transport_id", NS)}
     used = {t.text for t in participant.iterfind(".//d:userTransports/d:transport_id", NS)}
@@ -57,6 +64,21 @@ def test_a_process_without_a_profile_gets_the_big_shm_segment(
     assert participant.find(".//d:participantID", NS) is None  # Fast DDS picks it
     # one file per content, rewritten the same
     assert process_profile(None, intra_process=intra) == path
+
+
+def test_the_supervisors_pool_of_ids_grows_with_its_processes_where_discovery_reaches() -> None:
+    own = str(process_profile(None, intra_process=True))
+    for env in ({}, {"FASTRTPS_DEFAULT_PROFILES_FILE": own}):
+        assert supervised_ids(3, env) == range(8, 32)  # 24 at least
+        assert supervised_ids(12, env) == range(8, 36)  # one per process, 16 spare
+        assert supervised_ids(55, env) == range(8, 79)  # a 4v4 one process per node
+        assert supervised_ids(500, env) == range(8, DISCOVERED_IDS)
+    # transports not of this module: rmw_fastrtps's localhost discovery reaches 0 to 31
+    users = localhost_profile()  # the team hosts' loopback-only profile
+    for env in ({"FASTRTPS_DEFAULT_PROFILES_FILE": str(users)},
+                {"FASTDDS_DEFAULT_PROFILES_FILE": str(users)},
+                {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}):
+        assert supervised_ids(55, env) == range(8, 32), env
 
 
 def test_builtin_transports_of_the_environment_are_kept(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -19,7 +19,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from sensor_msgs.msg import JointState
 
 from motor_board.emulator import BoardEmulator, PtyBoard
-from omni_runtime.dds_profile import SUPERVISED_IDS
+from omni_runtime.dds_profile import FIRST_SUPERVISED_ID, PARTICIPANT_ID_VAR
 from omni_runtime.node import sec_to_stamp
 from omni_runtime.process import EXIT_BAD_CONFIG
 from omni_runtime.testing import RosHarness
@@ -114,7 +114,7 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
         # the next, not its predecessor's (omni_runtime.dds_profile): seen by its own
         # shared-memory port, the user traffic one (7400 + 250 x domain + 11 + 2 x id)
         (restarted,) = set(again) - set(first)
-        port = 7411 + 250 * int(env["ROS_DOMAIN_ID"]) + 2 * SUPERVISED_IDS[processes]
+        port = 7411 + 250 * int(env["ROS_DOMAIN_ID"]) + 2 * (FIRST_SUPERVISED_ID + processes)
         maps = Path(f"/proc/{restarted}/maps").read_text()
         assert f"fastrtps_port{port}" in maps, (port, sorted(set(
             m.rsplit("/", 1)[-1] for m in maps.split() if "fastrtps_port" in m)))
@@ -127,6 +127,42 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
         if launcher.poll() is None:
             launcher.kill()
             launcher.wait()
+
+
+def test_processes_of_participant_ids_beyond_31_find_each_other(ros: RosHarness,
+                                                                  tmp_path: Path) -> None:
+    """The encoder relay and the pose relay, each in its own process, of participant ids 100
+    and 101: the chain works only if those two discover each other, which rmw_fastrtps's
+    localhost discovery alone (ids 0 to 31) does not do (a 4v4 one process per node has about
+    55 processes; omni_runtime.dds_profile)."""
+    env = ros.env()
+    env["PYTHONPATH"] = f"{ROOT}{os.pathsep}{env.get('PYTHONPATH', '')}"
+    procs = []
+    try:
+        for i, cls in enumerate(("EncoderRelay", "PoseRelay")):
+            plan = tmp_path / f"plan{i}.yaml"
+            plan.write_text(yaml.safe_dump({"group": cls, "ros_args": [], "executor": "lean",
+                                            "nodes": [{"cls": f"bench.lockstep_chain:{cls}",
+                                                       "name": cls.lower(), "namespace": NS,
+                                                       "parameters": {}, "group": cls}]}))
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "omni_runtime", "--plan", str(plan), "--group", cls],
+                env={**env, PARTICIPANT_ID_VAR: str(100 + i)}, cwd=ROOT))
+        pub = ros.publisher(JointState, f"{NS}/joint_states")
+        inbox = ros.subscribe(PoseWithCovarianceStamped, f"{NS}/pose")
+        _chain_works(ros, pub, inbox, 1.0)
+        for proc in procs:  # on the ids asked for: their user traffic ports
+            port = 7411 + 250 * int(env["ROS_DOMAIN_ID"]) + 2 * (100 + procs.index(proc))
+            assert f"fastrtps_port{port}" in Path(f"/proc/{proc.pid}/maps").read_text()
+    finally:
+        for proc in procs:
+            proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
 
 def _own_segment(pid: int) -> Path | None:
