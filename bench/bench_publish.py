@@ -10,7 +10,11 @@ obstacles, STATE). This process then
 publishes ``--count`` messages of each, 2 ms apart (one at a time, as in a lockstep tick), and
 prints the median wall time of: building the message in Python, ``publish(msg)``,
 ``serialize_message`` (with a build) and ``publish(bytes)`` of the serialized message (rmw and
-Fast DDS alone).
+Fast DDS alone); and what a message costs the reader, which spins the stack's
+:class:`~omni_runtime.executor.LeanExecutor` with a callback that does nothing: the CPU time of
+its main thread (woken, the wait set, the take and the message made in Python) and of its other
+threads (Fast DDS's shared-memory listener), per message (``/proc``, clock ticks of 10 ms: a
+figure to some microseconds).
 Both processes run with the stack's Fast DDS profile (:mod:`omni_runtime.dds_profile`) or with
 Fast DDS's defaults (``--profile default``). Prints figures; asserts nothing.
 """
@@ -77,12 +81,16 @@ def _reader() -> None:
     import rclpy
     from rclpy.node import Node
 
+    from omni_runtime.executor import LeanExecutor
+
     rclpy.init()
     node = Node("bench_publish_reader")
     for kind, (msg_type, _make, profile) in _kinds().items():
         node.create_subscription(msg_type, f"/bench_publish/{kind}", lambda _m: None, profile)
+    executor = LeanExecutor()  # the stack's executor, as a node process spins
+    executor.add_node(node)
     with contextlib.suppress(KeyboardInterrupt, Exception):  # SIGTERM/SIGINT end it
-        rclpy.spin(node)
+        executor.spin()
 
 
 def _serialized(make: Callable[[], Any]) -> bytes:
@@ -127,15 +135,17 @@ def main() -> None:
         os.environ[PROFILE_VARS[0]] = str(process_profile(None, intra_process=False))
     reader = subprocess.Popen([sys.executable, __file__, "--reader"])
     try:
-        _publish(args.count, args.profile)
+        _publish(args.count, args.profile, reader.pid)
     finally:
         reader.terminate()
         reader.wait(timeout=10)
 
 
-def _publish(count: int, profile_name: str) -> None:
+def _publish(count: int, profile_name: str, reader: int) -> None:
     import rclpy
     from rclpy.node import Node
+
+    from omni_bringup.procstat import thread_cpu_seconds
 
     rclpy.init()
     node = Node("bench_publish")
@@ -151,10 +161,11 @@ def _publish(count: int, profile_name: str) -> None:
     print(f"publish to one reader in another process, {profile_name} Fast DDS profile, "
           f"median of {count} (us)")
     print(f"{'message':14s} {'build':>7s} {'publish(msg)':>13s} {'serialize':>10s} "
-          f"{'publish(bytes)':>15s}")
+          f"{'publish(bytes)':>15s} {'reader main':>12s} {'reader DDS':>11s}")
     for kind, (_type, make, _qos) in kinds.items():
         pub = pubs[kind]
         build, whole, ser, raw = [], [], [], []
+        main0, dds0 = thread_cpu_seconds(reader)
         for _ in range(count):
             t_build, t_whole = _two_steps(make, pub.publish)
             t_ser, t_raw = _two_steps(functools.partial(_serialized, make), pub.publish)
@@ -162,8 +173,12 @@ def _publish(count: int, profile_name: str) -> None:
             whole.append(t_whole)
             ser.append(t_ser)  # with the build, as above
             raw.append(t_raw)
+        time.sleep(0.2)  # the reader takes the last ones
+        main1, dds1 = thread_cpu_seconds(reader)
+        per = 1e6 / (2 * count)  # both ways' messages
         print(f"{kind:14s} {_median_us(build):7.0f} {_median_us(whole):13.0f} "
-              f"{_median_us(ser):10.0f} {_median_us(raw):15.0f}")
+              f"{_median_us(ser):10.0f} {_median_us(raw):15.0f} {(main1 - main0) * per:12.0f} "
+              f"{(dds1 - dds0) * per:11.0f}")
     node.destroy_node()
     rclpy.shutdown()
 
