@@ -193,6 +193,10 @@ class SimBridgeNode(BridgeNode):
         discs = {ns: RobotDisc(s[0], s[1], team="cyan" if ns.startswith("/cyan/") else "magenta")
                  for ns, s in robots.items()} if camera_tick else {}
         for ns, key in self._keys.items():
+            # a robot's image is rendered before any of its messages goes out: then they go
+            # out together, and its process takes them in one executor round (a message that
+            # wakes a process costs it some 150-250 us of CPU: bench/bench_publish.py)
+            image = self._image(ns, key, stamp, robots[ns], discs, ball) if camera_tick else None
             js = JointState(name=["odo1", "odo2", "odo3"],
                             position=list(self.world.encoder_angles(key)))
             js.header.stamp = stamp
@@ -203,8 +207,8 @@ class SimBridgeNode(BridgeNode):
                 self._poses[ns].publish(noisy_pose(stamp, (x, y, th),
                                                    self.params["pose_noise_xy"],
                                                    self.params["pose_noise_theta"], self._rng))
-            if camera_tick:
-                self._publish_image(ns, key, stamp, robots[ns], discs, ball)
+            if image is not None:
+                self._images[ns].publish(image)
                 self._publish_kicker(ns, key, stamp)
         if due(self.params["markers_rate"]):
             self._publish_markers(stamp, robots, ball)
@@ -225,8 +229,9 @@ class SimBridgeNode(BridgeNode):
                             f"{', '.join(sorted(robots))}")
 
     # -- sensors ----------------------------------------------------------------------------
-    def _publish_image(self, ns: str, key: str, stamp: TimeMsg, pose: Sequence[float],
-                       discs: Mapping[str, RobotDisc], ball: Sequence[float]) -> None:
+    def _image(self, ns: str, key: str, stamp: TimeMsg, pose: Sequence[float],
+               discs: Mapping[str, RobotDisc], ball: Sequence[float]) -> Image:
+        """Robot ``ns``'s omni-camera image of this tick (the others and the ball in view)."""
         assert self._camera is not None
         others = [d for o, d in discs.items() if o != ns]
         frame = self._camera.render(pose[:3], others, (ball[0], ball[1], ball[2]))
@@ -235,7 +240,7 @@ class SimBridgeNode(BridgeNode):
         msg.header.stamp = stamp
         msg.header.frame_id = f"{key}/base_link"
         msg.data = frame.tobytes()
-        self._images[ns].publish(msg)
+        return msg
 
     def _publish_kicker(self, ns: str, key: str, stamp: TimeMsg) -> None:
         state = self.world.kicker_state(key)
