@@ -71,6 +71,8 @@ from collections.abc import Mapping
 from pathlib import Path
 
 __all__ = [
+    "DISCOVERED_IDS",
+    "FIRST_SUPERVISED_ID",
     "PARTICIPANT_ID_VAR",
     "PROFILE_VARS",
     "SHM_SEGMENT_BYTES",
