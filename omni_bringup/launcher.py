@@ -104,6 +104,15 @@ def group_nodes(specs: Sequence[NodeSpec], grouping: str) -> dict[str, list[Node
     return groups
 
 
+def write_plan(path: Path, group: str, specs: Sequence[NodeSpec], ros_args: Sequence[str] = (),
+               executor: str = "lean") -> Path:
+    """Write ``path``: the plan one process runs, ``python -m omni_runtime --plan PATH --group
+    GROUP`` (the nodes of ``group``)."""
+    path.write_text(yaml.safe_dump({"group": group, "ros_args": list(ros_args),
+                                    "executor": executor, "nodes": [asdict(s) for s in specs]}))
+    return path
+
+
 def _child_setup(launcher_pid: int, batch: bool) -> None:
     """Child side of fork: die with the launcher; with ``batch``, the SCHED_BATCH policy
     (:class:`Supervisor`)."""
@@ -177,10 +186,7 @@ class Supervisor:
         self.ids = supervised_ids(len(groups), self._env)
         self._ids = itertools.cycle(self.ids)
         for i, (name, specs) in enumerate(groups.items()):
-            plan = self._dir / f"group{i}.yaml"
-            plan.write_text(yaml.safe_dump(
-                {"group": name, "ros_args": list(ros_args), "executor": executor,
-                 "nodes": [asdict(s) for s in specs]}))
+            plan = write_plan(self._dir / f"group{i}.yaml", name, specs, ros_args, executor)
             self.children.append(_Child(name, plan))
 
     def _next_id(self) -> int | None:

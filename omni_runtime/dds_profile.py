@@ -81,6 +81,7 @@ __all__ = [
     "process_profile",
     "remove_dead_segments",
     "supervised_ids",
+    "user_profile",
 ]
 
 #: The environment variables that name a Fast DDS profile file (the first is the one set here).
@@ -147,10 +148,9 @@ def supervised_ids(processes: int, env: Mapping[str, str]) -> range:
     transports are not this module's and rmw_fastrtps's localhost discovery reaches ids 0 to
     31 only (measured: participants of ids 33 and 34 never found each other, 31 and 32 did):
     the pool is 8 to 31, and beyond its 24 live processes the others get Fast DDS's pick."""
-    profile = next((env[v] for v in PROFILE_VARS if env.get(v)), "")
-    own = (not env.get("FASTDDS_BUILTIN_TRANSPORTS")
-           and (not profile or is_own_profile(profile)))
-    end = (min(DISCOVERED_IDS, FIRST_SUPERVISED_ID + max(24, processes + _SPARE_IDS)) if own
+    own = not env.get("FASTDDS_BUILTIN_TRANSPORTS") and not user_profile(env)
+    end = (min(DISCOVERED_IDS, max(_RMW_DISCOVERED_IDS,
+                                   FIRST_SUPERVISED_ID + processes + _SPARE_IDS)) if own
            else _RMW_DISCOVERED_IDS)
     return range(FIRST_SUPERVISED_ID, end)
 
@@ -209,6 +209,12 @@ def is_own_profile(path: str) -> bool:
     name = Path(path).name
     return (Path(path).parent == Path(tempfile.gettempdir())
             and name.startswith(f"{_PREFIX}-{os.getuid()}-") and "-merged-" not in name)
+
+
+def user_profile(env: Mapping[str, str]) -> str:
+    """The profile of the user's that ``env`` names (the first of :data:`PROFILE_VARS` set
+    to a file that is not one of :func:`process_profile`'s own), or ""."""
+    return next((env[v] for v in PROFILE_VARS if env.get(v) and not is_own_profile(env[v])), "")
 
 
 def _written(text: str, *, merged: bool) -> Path:

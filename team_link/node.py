@@ -50,7 +50,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.serialization import deserialize_message, serialize_message
 
 from omni_runtime import qos
-from omni_runtime.dds_profile import PROFILE_VARS, is_own_profile
+from omni_runtime.dds_profile import PROFILE_VARS, user_profile
 from omni_runtime.names import ROBOTS, TEAMS, parse_robot_namespace
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError
@@ -188,8 +188,7 @@ class TeamLinkNode(OmniNode):
                              "another domain id, so local nodes never join the radio")
         discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
         # the process's own profile (omni_runtime.dds_profile) says nothing of discovery
-        profile = next((os.environ[v] for v in PROFILE_VARS if os.environ.get(v)
-                        and not is_own_profile(os.environ[v])), "")
+        profile = user_profile(os.environ)
         if discovery == "LOCALHOST":
             self.get_logger().warning(
                 "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: Fast DDS still listens on every "

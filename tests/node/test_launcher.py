@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 from motor_board.emulator import BoardEmulator, PtyBoard
 from omni_runtime.dds_profile import FIRST_SUPERVISED_ID, PARTICIPANT_ID_VAR
 from omni_runtime.node import sec_to_stamp
-from omni_runtime.process import EXIT_BAD_CONFIG
+from omni_runtime.process import EXIT_BAD_CONFIG, NodeSpec
 from omni_runtime.testing import RosHarness
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -112,9 +112,9 @@ def test_launcher_restarts_and_stops(ros: RosHarness, tmp_path: Path, grouping: 
         _chain_works(ros, pub, inbox, 2.0)  # the restarted process does its work
         # the first processes took the supervisor's first participant ids, the restarted one
         # the next, not its predecessor's (omni_runtime.dds_profile): seen by its own
-        # shared-memory port, the user traffic one (7400 + 250 x domain + 11 + 2 x id)
+        # shared-memory port of user traffic (_user_port)
         (restarted,) = set(again) - set(first)
-        port = 7411 + 250 * int(env["ROS_DOMAIN_ID"]) + 2 * (FIRST_SUPERVISED_ID + processes)
+        port = _user_port(env, FIRST_SUPERVISED_ID + processes)
         maps = Path(f"/proc/{restarted}/maps").read_text()
         assert f"fastrtps_port{port}" in maps, (port, sorted(set(
             m.rsplit("/", 1)[-1] for m in maps.split() if "fastrtps_port" in m)))
@@ -135,34 +135,39 @@ def test_processes_of_participant_ids_beyond_31_find_each_other(ros: RosHarness,
     and 101: the chain works only if those two discover each other, which rmw_fastrtps's
     localhost discovery alone (ids 0 to 31) does not do (a 4v4 one process per node has about
     55 processes; omni_runtime.dds_profile)."""
+    from omni_bringup.launcher import write_plan
+
     env = ros.env()
     env["PYTHONPATH"] = f"{ROOT}{os.pathsep}{env.get('PYTHONPATH', '')}"
-    procs = []
+    procs: dict[int, subprocess.Popen[bytes]] = {}  # participant id -> its process
     try:
-        for i, cls in enumerate(("EncoderRelay", "PoseRelay")):
-            plan = tmp_path / f"plan{i}.yaml"
-            plan.write_text(yaml.safe_dump({"group": cls, "ros_args": [], "executor": "lean",
-                                            "nodes": [{"cls": f"bench.lockstep_chain:{cls}",
-                                                       "name": cls.lower(), "namespace": NS,
-                                                       "parameters": {}, "group": cls}]}))
-            procs.append(subprocess.Popen(
+        for pid, cls in ((100, "EncoderRelay"), (101, "PoseRelay")):
+            plan = write_plan(tmp_path / f"{cls}.yaml", cls,
+                              [NodeSpec(f"bench.lockstep_chain:{cls}", cls.lower(), NS)])
+            procs[pid] = subprocess.Popen(
                 [sys.executable, "-m", "omni_runtime", "--plan", str(plan), "--group", cls],
-                env={**env, PARTICIPANT_ID_VAR: str(100 + i)}, cwd=ROOT))
+                env={**env, PARTICIPANT_ID_VAR: str(pid)}, cwd=ROOT)
         pub = ros.publisher(JointState, f"{NS}/joint_states")
         inbox = ros.subscribe(PoseWithCovarianceStamped, f"{NS}/pose")
         _chain_works(ros, pub, inbox, 1.0)
-        for proc in procs:  # on the ids asked for: their user traffic ports
-            port = 7411 + 250 * int(env["ROS_DOMAIN_ID"]) + 2 * (100 + procs.index(proc))
+        for pid, proc in procs.items():  # on the ids asked for: their user traffic ports
+            port = _user_port(env, pid)
             assert f"fastrtps_port{port}" in Path(f"/proc/{proc.pid}/maps").read_text()
     finally:
-        for proc in procs:
+        for proc in procs.values():
             proc.send_signal(signal.SIGINT)
-        for proc in procs:
+        for proc in procs.values():
             try:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+
+
+def _user_port(env: dict[str, str], participant_id: int) -> int:
+    """The shared-memory port of a participant's user traffic: 7400 + 250 x domain + 11 +
+    2 x id."""
+    return 7411 + 250 * int(env["ROS_DOMAIN_ID"]) + 2 * participant_id
 
 
 def _own_segment(pid: int) -> Path | None:
@@ -226,7 +231,6 @@ def test_launcher_refuses_a_plan_and_a_board_together(tmp_path: Path) -> None:
 def test_supervisor_runs_its_processes_under_sched_batch_on_request(
         ros: RosHarness, batch: bool) -> None:
     from omni_bringup.launcher import Supervisor
-    from omni_runtime.process import NodeSpec
 
     supervisor = Supervisor({"cyan/r1": [NodeSpec("omni_kinematics.node:OdometryNode",
                                                    "odometry", NS)]},
