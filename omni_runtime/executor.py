@@ -16,6 +16,14 @@ seconds instead of every round: they only report misconfigurations, and adding a
 in Python each round cost more than a whole lockstep hop. Their events stay set until taken, so
 none is lost; it is served up to ``_EVENT_PERIOD`` (plus one wait) later.
 
+Service handles (rclpy gives every node six parameter services: 42 in a playing robot's
+process, against its 16 subscriptions and 7 timers) are added to the wait set every
+``_SERVICE_PERIOD`` wall seconds too, and a wait is never longer than the time to the next such
+round, so a request is answered within about that period even in a process nothing else wakes.
+Adding them every round was most of what filling the wait set cost (51-69 us a round in a
+robot's process, this machine), and a robot's process runs some 175 rounds per sim second. A
+request stays queued in its service until taken: none is lost.
+
 Callback groups are not consulted: every callback runs in the spinning thread, one at a time, which
 is what a mutually exclusive group guarantees anyway.
 """
@@ -49,6 +57,8 @@ __all__ = ["LeanExecutor"]
 _MAX_TAKE = 16
 # Wall seconds between two rounds that include the QoS event handlers (module docstring).
 _EVENT_PERIOD = 0.25
+# Wall seconds between two rounds that include the service handles (module docstring).
+_SERVICE_PERIOD = 0.1
 
 
 class LeanExecutor(Executor):
@@ -69,6 +79,7 @@ class LeanExecutor(Executor):
         self._waitables: list[Waitable] = []
         self._events: list[EventHandler] = []
         self._events_due = 0.0  # time.monotonic() of the next round with the event handlers
+        self._services_due = 0.0  # time.monotonic() of the next round with the services
         self._ready_waitables: list[Waitable] = []  # those added to this round's wait set
         self._sub_by_ptr: dict[int, Subscription] = {}
         self._timer_by_ptr: dict[int, Timer] = {}
@@ -134,13 +145,17 @@ class LeanExecutor(Executor):
     def _fill(self) -> None:
         ws = self._wait_set
         ws.clear_entities()
-        adders = (ws.add_subscription, ws.add_client, ws.add_service, ws.add_timer,
-                  ws.add_guard_condition)
-        for add, handles in zip(adders, self._handles, strict=True):
+        subs, clients, services, timers, guards = self._handles
+        for add, handles in ((ws.add_subscription, subs), (ws.add_client, clients),
+                             (ws.add_timer, timers), (ws.add_guard_condition, guards)):
             for h in handles:
                 add(h)
-        waitables = self._waitables
         now = time.monotonic()
+        if services and now >= self._services_due:
+            self._services_due = now + _SERVICE_PERIOD
+            for h in services:
+                ws.add_service(h)
+        waitables = self._waitables
         if self._events and now >= self._events_due:
             self._events_due = now + _EVENT_PERIOD
             waitables = [*waitables, *self._events]
@@ -193,6 +208,9 @@ class LeanExecutor(Executor):
             local.spin_thread = threading.get_ident()
             if local.queue:
                 timeout_sec = 0.0  # messages in flight: poll DDS, then run them
+        if self._services:  # never wait past the next round with the services
+            due = max(0.0, self._services_due - time.monotonic())
+            timeout_sec = due if timeout_sec is None or timeout_sec < 0 else min(timeout_sec, due)
         ws.wait(timeout_sec_to_nsec(timeout_sec))
         if self._is_shutdown:
             return

@@ -3,6 +3,10 @@ QoS event handlers."""
 
 from __future__ import annotations
 
+import threading
+
+import rclpy
+from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -12,6 +16,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from omni_runtime import qos
+from omni_runtime.executor import LeanExecutor
 from omni_runtime.node import sec_to_stamp
 from omni_runtime.testing import RosHarness
 
@@ -55,6 +60,42 @@ def test_parameter_services_and_coroutine_callbacks(ros: RosHarness) -> None:
     ros.wait_for_subscribers(pub)
     pub.publish(String(data="hello"))
     ros.spin_until(lambda: got == ["hello"], what="the coroutine callback")
+
+
+def test_a_service_is_answered_by_an_executor_waiting_without_timeout(ros: RosHarness) -> None:
+    """Services join the wait set every _SERVICE_PERIOD only; an executor that waits forever
+    (``spin_once(None)``) and that nothing else wakes still answers a request."""
+    context = Context()
+    rclpy.init(context=context, domain_id=ros.domain_id)
+    executor = LeanExecutor(context=context)
+    target = Node("idle_target", context=context)
+    target.declare_parameter("gain", 1.0)
+    executor.add_node(target)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set() and context.ok():
+            executor.spin_once(None)
+
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    try:
+        client = AsyncParameterClient(ros.io, "/idle_target")
+        ros.spin_until(lambda: client.services_are_ready(), what="parameter services")
+        for value in (2.0, 3.0):  # the second one after the executor went back to waiting
+            future = client.set_parameters([Parameter("gain", value=value)])
+            ros.spin_until(future.done, what=f"set_parameters({value}) response")
+            assert future.result().results[0].successful
+            assert target.get_parameter("gain").value == value
+            ros.spin_for(0.3)
+    finally:
+        stop.set()
+        executor.wake()
+        thread.join(timeout=5.0)
+        executor.shutdown(timeout_sec=1.0)
+        target.destroy_node()
+        context.try_shutdown()
+    assert not thread.is_alive()
 
 
 def test_guard_condition_and_entities_created_while_spinning(ros: RosHarness) -> None:
