@@ -40,7 +40,9 @@ Ball handler (decided here, automatically; no request needed): the handler of th
 or sensing the ball is on, and so is that of the head facing a ball (from ``local_world`` and the
 pose) nearer than ``handler.near`` m, until it is farther than ``handler.far`` m; every other
 handler is off (:func:`omni_kicker.heads.handler_head`). A command goes out when the wanted state
-differs from what the kicker reports and was not sent in the last ``handler.resend`` s.
+differs from what the kicker reports and was not sent in the last ``handler.resend`` s. It is
+decided on every kicker state and every local world (the sim sends kicker states only when they
+change, so the ball's approach shows in the local world first).
 ``handler.mode: off`` leaves the handlers alone.
 
 Refused and counted on ``/diagnostics`` (:meth:`OmniNode.reject`), never acted on: a request with
@@ -270,6 +272,7 @@ class KickerNode(OmniNode):
             self.reject("non-finite ball in local_world")
             return
         self._ball = (b.x, b.y, stamp_to_sec(msg.header.stamp))
+        self._handler()  # the ball moved: kicker states come only when they change
 
     # -- the request ----------------------------------------------------------------------
     def _step(self) -> None:

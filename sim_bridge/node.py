@@ -3,7 +3,13 @@
 Per robot ``/<team>/<robot>`` it serves exactly the hardware flows a motor board serves (DESIGN.md
 "Sim and real"): ``motor_voltages`` and ``kicker_command`` in; passive-wheel encoders
 ``joint_states`` (every tick), the omni-camera ``image`` (``sensor_msgs/Image`` rgb8, at
-``camera_rate``) and ``kicker_state`` (at ``camera_rate``) out. Globally: ``/clock``,
+``camera_rate``) and ``kicker_state`` out. ``kicker_state`` goes out on the camera's ticks when
+it differs from the last one sent (a kick, a head charging, the ball coming or going, a handler
+switched) and at least every ``kicker_refresh`` s of sim time: a charged kicker with no ball
+sends the same state 30 times a second otherwise, and in a 4v4 match those 240 messages a
+second cost the sim 5.6 % of its time (py-spy, this session's match) and the robots' processes
+and the match observer as much again to take. A real board's driver (``motor_board``) sends its
+status frames at their own rate; the nodes take either. Globally: ``/clock``,
 ``/sim/ground_truth`` (evaluation tools and the recorder only), the referee's ``/referee/state``
 (latched) and ``/referee/command`` (the command stream), and ``/sim/markers``
 (``visualization_msgs/MarkerArray``: field, goals, flags, robots, ball) for Foxglove or RViz.
@@ -91,6 +97,9 @@ class SimBridgeNode(BridgeNode):
               min=0.0, max=200.0),
         Param("camera_size", 240, "omni-camera image width and height, px", min=32, max=2048),
         Param("camera_noise", 2.0, "pixel noise std. dev., grey levels", min=0.0, max=64.0),
+        Param("kicker_refresh", 1.0, "kicker_state goes out on a camera tick when it changed, "
+              "and at least this often (0: on every camera tick), s of sim time", min=0.0,
+              max=60.0),
         OPENCV_THREADS,
         Param("referee", True, "run the automatic referee"),
         Param("referee_place_robots", False, "teleport every robot to its spot at kick-offs "
@@ -159,6 +168,8 @@ class SimBridgeNode(BridgeNode):
         self._placements: list[Placement] = []
         self.create_subscription(Placement, "/sim/place", self._placements.append, qos.COMMAND)
         self._marker_ids = {ns: i for i, ns in enumerate(self.namespaces)}
+        #: per robot, the kicker state last sent and its sim time
+        self._kicker_sent: dict[str, tuple[Any, float]] = {}
         self.sensor_publishers = list(self._joints.values())
         self.start()
 
@@ -243,7 +254,15 @@ class SimBridgeNode(BridgeNode):
         return msg
 
     def _publish_kicker(self, ns: str, key: str, stamp: TimeMsg) -> None:
+        """``ns``'s kicker state, if it changed since the last one sent or that one is
+        ``kicker_refresh`` s old (module docstring)."""
         state = self.world.kicker_state(key)
+        t = self.lockstep.time
+        sent = self._kicker_sent.get(ns)
+        if sent is not None and sent[0] == state \
+                and t - sent[1] < self.params["kicker_refresh"] - 1e-9:
+            return
+        self._kicker_sent[ns] = (state, t)
         msg = KickerStateMsg(kicks=state.kicks, last_request_id=state.last_request_id,
                              ball_head=KickerStateMsg.NO_HEAD if state.ball_head is None
                              else state.ball_head)

@@ -202,6 +202,24 @@ def test_the_handler_goes_on_at_the_head_facing_a_near_ball(ros: RosHarness) -> 
     assert off.head == 2
 
 
+def test_the_handler_follows_the_local_world_between_kicker_states(ros: RosHarness) -> None:
+    """The sim sends a kicker state only when it changes: a ball coming near shows in the local
+    world first, and the handler goes on without a new kicker state."""
+    rig = _Rig(ros)
+    rig.send_pose(_pose(1.0, 2.0, 1.0, math.pi / 2))
+    rig.send_state(_state(1.0))  # no ball seen yet: every handler stays off
+    ros.spin_for(0.2)
+    assert not [c for c in rig.cmds.messages if c.action == KickerCommand.HANDLER_ON]
+    world = LocalWorld(ball_visible=True)
+    world.header.stamp = sec_to_stamp(1.05)
+    bearing = math.pi / 2 + ANGLES[1]  # 0.45 m away in front of head 1
+    world.ball.position.x = 2.0 + 0.45 * math.cos(bearing)
+    world.ball.position.y = 1.0 + 0.45 * math.sin(bearing)
+    rig.world.publish(world)
+    on = rig.cmds.wait(lambda c: c.action == KickerCommand.HANDLER_ON, what="handler on")
+    assert on.head == 1
+
+
 def _approx(x: float) -> Any:
     return pytest.approx(x, abs=1e-6)
 

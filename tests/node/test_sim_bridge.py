@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import itertools
 import math
 from typing import Any
 
@@ -205,6 +206,34 @@ def test_images_and_kicker_state_on_the_camera_schedule(ros: RosHarness) -> None
     assert us.size > 5 and us.mean() > 125 and abs(vs.mean() - 119.5) < 5
     k = kicker.wait_count(1)[0]
     assert len(k.heads) == 3 and math.isclose(k.heads[1].angle, 2 * math.pi / 3)
+
+
+def test_kicker_state_goes_out_when_it_changes_and_at_the_refresh(ros: RosHarness) -> None:
+    refresh, frame = 0.5, 1 / 30
+    bridge = _bridge(ros, robots=[NS], poses=[0.0, 0.0, 0.0], camera_rate=30.0, ball=[3.0, 3.0],
+                     kicker_refresh=refresh)
+    kicker = ros.subscribe(KickerState, f"{NS}/kicker_state", qos.STATE)
+    command = ros.publisher(KickerCommand, f"{NS}/kicker_command")
+    ros.wait_for_subscribers(command)
+    Driver(ros, [NS], lambda ns, m: (0.0, 0.0, 0.0))
+    _wait_sim(ros, bridge, 1.6)
+    quiet = [(stamp_to_sec(m.header.stamp), m) for m in kicker.messages]
+    # charged, no ball, nothing moves: the same state, once per refresh (not 30 a second)
+    assert 3 <= len(quiet) <= 5, [t for t, _ in quiet]
+    gaps = [b[0] - a[0] for a, b in itertools.pairwise(quiet)]
+    assert all(refresh - 1e-6 <= g <= refresh + frame + 1e-6 for g in gaps), gaps
+    assert all(m.kicks == 0 and all(h.charged for h in m.heads) for _, m in quiet)
+    command.publish(KickerCommand(head=0, action=KickerCommand.KICK, power=0.5))
+    _wait_sim(ros, bridge, 2.6)
+    ros.spin_for(0.2)
+    after = [(stamp_to_sec(m.header.stamp), m) for m in kicker.messages[len(quiet):]]
+    fired = [t for t, m in after if m.kicks == 1]
+    assert fired, [(t, m.kicks) for t, m in after]
+    # head 0 recharges over 2 s: its charge changes every frame, and every frame goes out
+    charging = [(t, m.heads[0].charge) for t, m in after if t <= 2.5]
+    assert len(charging) >= 20, charging
+    assert all(b[0] - a[0] <= frame + 0.01 + 1e-6 and b[1] > a[1]
+               for a, b in itertools.pairwise(charging)), charging
 
 
 def test_bad_commands_are_refused_and_counted(ros: RosHarness) -> None:
