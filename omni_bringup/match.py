@@ -335,8 +335,11 @@ class Observer:
 
         from omni_bringup.match_stats import Command, Kick, RoleChange
         from omni_runtime import qos
+        from omni_runtime.fast_init import speed_up
         from omni_runtime.node import stamp_to_sec
 
+        for kind in (GroundTruth, KickerState, RefereeCommand, RefereeState, RoleStatus):
+            speed_up(kind)  # a plain node's takes: 100 ground truths per sim second
         self._stamp = stamp_to_sec
         self._Command, self._Kick, self._RoleChange = Command, Kick, RoleChange
         self.keys = [ns.strip("/") for ns in names]

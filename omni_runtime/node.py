@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.utilities import get_default_context
 
 from omni_runtime import intra, qos
+from omni_runtime.fast_init import speed_up
 from omni_runtime.params import Param, declare_params
 
 __all__ = ["OmniNode", "StampOrder", "all_finite", "sec_to_stamp", "stamp_to_sec"]
@@ -113,7 +114,9 @@ class OmniNode(Node):
         )
 
     def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
-        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`)."""
+        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`), and
+        the type's fast constructor (:mod:`~omni_runtime.fast_init`)."""
+        speed_up(args[0] if args else kwargs.get("msg_type"))
         if self._intra is None:
             return super().create_publisher(*args, **kwargs)
         pub = super().create_publisher(*args, publisher_class=intra.IntraPublisher, **kwargs)
@@ -122,7 +125,10 @@ class OmniNode(Node):
         return pub
 
     def create_subscription(self, *args: Any, **kwargs: Any) -> Any:
-        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`)."""
+        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`), and
+        the type's fast constructor (:mod:`~omni_runtime.fast_init`): rclpy builds every
+        message it takes with it."""
+        speed_up(args[0] if args else kwargs.get("msg_type"))
         sub = super().create_subscription(*args, **kwargs)
         if self._intra is not None:
             sub.__class__ = intra.IntraSubscription
