@@ -77,6 +77,8 @@ def _mutable(msg: Any, where: str = "") -> list[tuple[str, Any]]:
 def test_the_fast_constructor_gives_what_rosidl_gives(cls: Any) -> None:
     assert speed_up(cls), f"{cls.__name__} is left with rosidl's constructor"
     fast, ref = cls(), _original(cls)
+    for name in cls.get_fields_and_field_types():  # the C getters read the field's own slot
+        assert getattr(fast, name) is object.__getattribute__(fast, f"_{name}"), name
     assert fast == ref
     _same_kinds(fast, ref, cls.__name__)
     # (serialized bytes are not compared: rmw leaves the CDR padding unset)
@@ -92,6 +94,27 @@ def test_the_fast_constructor_gives_what_rosidl_gives(cls: Any) -> None:
     assert cls(**{n: getattr(filled, n) for n in fields}) == filled
     if not _has_bytes(cls):
         assert deserialize_message(serialize_message(filled), cls) == filled
+
+
+def test_setters_that_convert_still_convert() -> None:
+    from omni_msgs.msg import LocalWorld, WorldObject
+    from sensor_msgs.msg import JointState
+
+    for cls in (JointState, LocalWorld, WorldObject):
+        assert speed_up(cls)
+    js = JointState()
+    js.position = [1.0, 2.0]  # a sequence of doubles: into array.array('d')
+    assert isinstance(js.position, array.array) and js.position.typecode == "d"
+    js.name = names = ["a", "b"]  # a sequence of strings: stored as it is
+    assert js.name is names
+    w = WorldObject()
+    w.covariance = [1.0, 2.0, 3.0, 4.0]  # a fixed array of doubles: into numpy
+    assert isinstance(w.covariance, np.ndarray) and w.covariance.dtype == np.float64
+    lw = LocalWorld()
+    lw.obstacles = obstacles = [w]
+    assert lw.obstacles is obstacles and lw.obstacles[0] is w
+    lw.pose_confidence = 0.5
+    assert lw.pose_confidence == 0.5
 
 
 def test_a_class_laid_out_otherwise_is_left_alone() -> None:
