@@ -80,6 +80,7 @@ class LeanExecutor(Executor):
         self._events: list[EventHandler] = []
         self._events_due = 0.0  # time.monotonic() of the next round with the event handlers
         self._services_due = 0.0  # time.monotonic() of the next round with the services
+        self._context_up = False  # the context was up after this round's wait
         self._ready_waitables: list[Waitable] = []  # those added to this round's wait set
         self._sub_by_ptr: dict[int, Subscription] = {}
         self._timer_by_ptr: dict[int, Timer] = {}
@@ -190,8 +191,12 @@ class LeanExecutor(Executor):
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         """Wait once (up to ``timeout_sec``; forever if None) and run everything that is ready."""
-        if self._is_shutdown or not self._context.ok():
+        # the context was found up after the last wait, and only callbacks ran since: one
+        # check a round (rclpy's Context.ok() takes a lock and the handle: 5.5 % of a robot
+        # process's GIL time when it ran twice a round, py-spy in the 4v4 match)
+        if self._is_shutdown or not (self._context_up or self._context.ok()):
             return
+        self._context_up = False
         self._run_tasks()
         try:
             if self._dirty:
@@ -211,11 +216,17 @@ class LeanExecutor(Executor):
         if self._services:  # never wait past the next round with the services
             due = max(0.0, self._services_due - time.monotonic())
             timeout_sec = due if timeout_sec is None or timeout_sec < 0 else min(timeout_sec, due)
-        ws.wait(timeout_sec_to_nsec(timeout_sec))
+        try:
+            ws.wait(timeout_sec_to_nsec(timeout_sec))
+        except _rclpy.RCLError:
+            if self._context.ok():
+                raise
+            raise ExternalShutdownException() from None  # shut down by a callback
         if self._is_shutdown:
             return
         if not self._context.ok():
             raise ExternalShutdownException()
+        self._context_up = True
         for ptr in ws.get_ready_entities("guard_condition"):
             if ptr in self._own_guards:
                 self._dirty = True  # nodes or entities changed, or a task was created

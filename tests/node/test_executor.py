@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import threading
 
+import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -96,6 +98,30 @@ def test_a_service_is_answered_by_an_executor_waiting_without_timeout(ros: RosHa
         target.destroy_node()
         context.try_shutdown()
     assert not thread.is_alive()
+
+
+def test_a_callback_that_shuts_the_context_down_ends_the_spin(ros: RosHarness) -> None:
+    """The context is checked once a round, after the wait: a callback that shuts it down
+    ends the next round with ExternalShutdownException (rclpy's way; later rounds return at
+    once), never with an rcl error from waiting on a dead context."""
+    context = Context()
+    rclpy.init(context=context, domain_id=ros.domain_id)
+    executor = LeanExecutor(context=context)
+    node = Node("quitter", context=context)
+    executor.add_node(node)
+    guard = node.create_guard_condition(context.try_shutdown)
+    try:
+        executor.spin_once(0.05)
+        guard.trigger()
+        executor.spin_once(0.5)  # the round that runs the callback
+        assert not context.ok()
+        with pytest.raises(ExternalShutdownException):
+            executor.spin_once(0.5)
+        executor.spin_once(0.5)  # and after that each round returns
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        context.try_shutdown()
 
 
 def test_guard_condition_and_entities_created_while_spinning(ros: RosHarness) -> None:
