@@ -126,8 +126,12 @@ def _model_bridge_nodes(context: Context, namespace: str) -> list[Any]:
     from omni_kinematics.node import OdometryNode
     from sim_bridge.model_node import ModelBridgeNode
 
+    # the bridge and the node answering it share this process, so a tick goes unanswered only
+    # while the process is starved; closing it then (the 0.5 s this had) changed the fit: a
+    # fresh clone's test run on 2 loaded cores recovered alpha 2.01 % off where a quiet run
+    # gets it to 3e-7. The experiments' own ``timeout`` still ends a run that never answers.
     bridge = ModelBridgeNode("model_bridge", context=context,
-                             parameter_overrides={"robots": [namespace], "lockstep_timeout": 0.5})
+                             parameter_overrides={"robots": [namespace], "lockstep_timeout": 10.0})
     odom = OdometryNode("odometry", namespace=namespace, context=context,
                         parameter_overrides={"publish_tf": False})
     return [bridge, odom]
