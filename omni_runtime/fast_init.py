@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import array
 import ast
-import importlib
 import inspect
 import operator
 import textwrap
@@ -44,6 +43,8 @@ from typing import Any
 
 import numpy as np
 from rosidl_parser import definition as d
+
+from omni_runtime.messages import message_class
 
 __all__ = ["speed_up"]
 
@@ -138,8 +139,7 @@ def speed_up(cls: Any) -> bool:
     for slot_type in getattr(cls, "SLOT_TYPES", ()):  # the element types of sequences too
         element = getattr(slot_type, "value_type", None)
         if isinstance(element, d.NamespacedType):
-            speed_up(getattr(importlib.import_module(".".join(element.namespaces)),
-                             element.name))
+            speed_up(message_class(element))
     for name in names:  # getters (and plain setters) in C: no Python frame for a field
         prop = cls.__dict__.get(name)
         if isinstance(prop, property) and prop.fdel is None:

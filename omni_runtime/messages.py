@@ -13,7 +13,7 @@ from typing import Any
 
 from rosidl_parser import definition as d
 
-__all__ = ["fill_message", "message_types"]
+__all__ = ["fill_message", "message_class", "message_types"]
 
 _INT_RANGES = {
     "int8": (-128, 127), "uint8": (0, 255), "char": (0, 255), "octet": (0, 255),
@@ -32,6 +32,12 @@ def message_types(package: str) -> list[type]:
     )
 
 
+def message_class(t: d.NamespacedType) -> type:
+    """The message class a rosidl field type names (``geometry_msgs/msg/Point`` -> Point)."""
+    cls: type = getattr(importlib.import_module(".".join(t.namespaces)), t.name)
+    return cls
+
+
 def _value(t: Any, rng: random.Random) -> Any:
     if isinstance(t, d.BasicType):
         name = t.typename
@@ -47,8 +53,7 @@ def _value(t: Any, rng: random.Random) -> Any:
     if isinstance(t, (d.UnboundedString, d.BoundedString)):
         return "".join(rng.choice("abcxyz/_0123456789") for _ in range(rng.randint(0, 12)))
     if isinstance(t, d.NamespacedType):
-        module = importlib.import_module(".".join(t.namespaces))
-        return fill_message(getattr(module, t.name), rng)
+        return fill_message(message_class(t), rng)
     if isinstance(t, d.Array):
         return [_value(t.value_type, rng) for _ in range(t.size)]
     if isinstance(t, (d.UnboundedSequence, d.BoundedSequence)):

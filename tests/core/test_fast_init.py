@@ -4,7 +4,6 @@ the stack uses, and rclpy's conversions through it keep every field."""
 from __future__ import annotations
 
 import array
-import importlib
 import random
 from typing import Any
 
@@ -14,7 +13,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosidl_parser import definition as d
 
 from omni_runtime.fast_init import speed_up
-from omni_runtime.messages import fill_message, message_types
+from omni_runtime.messages import fill_message, message_class, message_types
 
 PACKAGES = ("omni_msgs", "std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs",
             "builtin_interfaces", "diagnostic_msgs", "rosgraph_msgs", "tf2_msgs",
@@ -55,7 +54,7 @@ def _has_bytes(t: Any) -> bool:
     if isinstance(t, d.BasicType):
         return t.typename in ("byte", "char", "octet")
     if isinstance(t, d.NamespacedType):
-        return _has_bytes(getattr(importlib.import_module(".".join(t.namespaces)), t.name))
+        return _has_bytes(message_class(t))
     if isinstance(t, d.AbstractNestedType):
         return _has_bytes(t.value_type)
     return False

@@ -3,7 +3,9 @@ QoS event handlers."""
 
 from __future__ import annotations
 
+import contextlib
 import threading
+from collections.abc import Iterator
 
 import pytest
 import rclpy
@@ -64,39 +66,49 @@ def test_parameter_services_and_coroutine_callbacks(ros: RosHarness) -> None:
     ros.spin_until(lambda: got == ["hello"], what="the coroutine callback")
 
 
-def test_a_service_is_answered_by_an_executor_waiting_without_timeout(ros: RosHarness) -> None:
-    """Services join the wait set every _SERVICE_PERIOD only; an executor that waits forever
-    (``spin_once(None)``) and that nothing else wakes still answers a request."""
+@contextlib.contextmanager
+def _own_executor(ros: RosHarness, name: str) -> Iterator[tuple[Context, LeanExecutor, Node]]:
+    """A second context on the test's domain, with its own LeanExecutor spinning one node
+    ``name`` (not the harness's), torn down afterwards."""
     context = Context()
     rclpy.init(context=context, domain_id=ros.domain_id)
     executor = LeanExecutor(context=context)
-    target = Node("idle_target", context=context)
-    target.declare_parameter("gain", 1.0)
-    executor.add_node(target)
-    stop = threading.Event()
-
-    def spin() -> None:
-        while not stop.is_set() and context.ok():
-            executor.spin_once(None)
-
-    thread = threading.Thread(target=spin, daemon=True)
-    thread.start()
+    node = Node(name, context=context)
+    executor.add_node(node)
     try:
-        client = AsyncParameterClient(ros.io, "/idle_target")
-        ros.spin_until(lambda: client.services_are_ready(), what="parameter services")
-        for value in (2.0, 3.0):  # the second one after the executor went back to waiting
-            future = client.set_parameters([Parameter("gain", value=value)])
-            ros.spin_until(future.done, what=f"set_parameters({value}) response")
-            assert future.result().results[0].successful
-            assert target.get_parameter("gain").value == value
-            ros.spin_for(0.3)
+        yield context, executor, node
     finally:
-        stop.set()
-        executor.wake()
-        thread.join(timeout=5.0)
         executor.shutdown(timeout_sec=1.0)
-        target.destroy_node()
+        node.destroy_node()
         context.try_shutdown()
+
+
+def test_a_service_is_answered_by_an_executor_waiting_without_timeout(ros: RosHarness) -> None:
+    """Services join the wait set every _SERVICE_PERIOD only; an executor that waits forever
+    (``spin_once(None)``) and that nothing else wakes still answers a request."""
+    stop = threading.Event()
+    with _own_executor(ros, "idle_target") as (context, executor, target):
+        target.declare_parameter("gain", 1.0)
+
+        def spin() -> None:
+            while not stop.is_set() and context.ok():
+                executor.spin_once(None)
+
+        thread = threading.Thread(target=spin, daemon=True)
+        thread.start()
+        try:
+            client = AsyncParameterClient(ros.io, "/idle_target")
+            ros.spin_until(lambda: client.services_are_ready(), what="parameter services")
+            for value in (2.0, 3.0):  # the second one after the executor went back to waiting
+                future = client.set_parameters([Parameter("gain", value=value)])
+                ros.spin_until(future.done, what=f"set_parameters({value}) response")
+                assert future.result().results[0].successful
+                assert target.get_parameter("gain").value == value
+                ros.spin_for(0.3)
+        finally:
+            stop.set()
+            executor.wake()
+            thread.join(timeout=5.0)
     assert not thread.is_alive()
 
 
@@ -104,13 +116,8 @@ def test_a_callback_that_shuts_the_context_down_ends_the_spin(ros: RosHarness) -
     """The context is checked once a round, after the wait: a callback that shuts it down
     ends the next round with ExternalShutdownException (rclpy's way; later rounds return at
     once), never with an rcl error from waiting on a dead context."""
-    context = Context()
-    rclpy.init(context=context, domain_id=ros.domain_id)
-    executor = LeanExecutor(context=context)
-    node = Node("quitter", context=context)
-    executor.add_node(node)
-    guard = node.create_guard_condition(context.try_shutdown)
-    try:
+    with _own_executor(ros, "quitter") as (context, executor, node):
+        guard = node.create_guard_condition(context.try_shutdown)
         executor.spin_once(0.05)
         guard.trigger()
         executor.spin_once(0.5)  # the round that runs the callback
@@ -118,10 +125,6 @@ def test_a_callback_that_shuts_the_context_down_ends_the_spin(ros: RosHarness) -
         with pytest.raises(ExternalShutdownException):
             executor.spin_once(0.5)
         executor.spin_once(0.5)  # and after that each round returns
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        context.try_shutdown()
 
 
 def test_guard_condition_and_entities_created_while_spinning(ros: RosHarness) -> None:
