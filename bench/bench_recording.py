@@ -1,8 +1,8 @@
 """Cost of recording a match, and of ``omni-replay info`` on a 10-minute match's file.
 
 Run from the repository root: ``python bench/bench_recording.py [--duration 10] [--minutes 10]
-[--domain-id 40] [--save game.mcap | --recording game.mcap]`` (``--recording``: part 2 only, from
-a recording made before).
+[--domain-id 40] [--save game.mcap | --recording game.mcap] [--paired N]`` (``--recording``: parts 2
+and 3 only, part 2 from a recording made before).
 
 1. A refereed 4v4 game (:func:`omni_bringup.match.play`, lockstep, both teams' whole stacks) of
    ``--duration`` sim seconds with the recorder (``omni-node recorder``, its own process, every
@@ -20,6 +20,9 @@ a recording made before).
    ``omni-replay info`` on it (a new process, as a person runs it), of
    :func:`omni_bringup.mcap_io.read_info` in this process (target under 2 s), and of a scan of
    the same file cut in the middle (no summary: the case of a killed recorder).
+3. With ``--paired N``: N pairs of games played at the same time, one recorded and one not
+   (:func:`paired`): the cost of recording as the whole match sees it, the taps' serializing in
+   the stack's processes (:mod:`omni_runtime.tap`) included, which part 1 does not count.
 
 Figures are printed; no assertion on any of them.
 """
@@ -146,6 +149,33 @@ def record(rec: Path, args: argparse.Namespace) -> None:
           "of the match's CPU time")
 
 
+def paired(args: argparse.Namespace) -> None:
+    """Part 3 (``--paired N``): N pairs of the same game (``omni-match``, per-robot, seed 1)
+    played at the same time on two domains, one recorded and one not, so that both share what
+    the machine is doing; the recording's cost is the difference of their CPU per sim second
+    (every process of each match, the recorder and the taps' serializing included)."""
+    for k in range(args.paired):
+        print(f"== pair {k + 1} of {args.paired}: a {args.duration:.0f} s game recorded and "
+              "the same not, side by side ...", flush=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            runs = {}
+            for label, domain, extra in (
+                    ("recorded", args.domain_id + 1, ["--record", str(Path(tmp) / "p.mcap")]),
+                    ("not recorded", args.domain_id + 2, ["--no-record"])):
+                runs[label] = subprocess.Popen(
+                    [sys.executable, "-m", "omni_bringup.match", "--duration",
+                     str(args.duration), "--domain-id", str(domain), "--report",
+                     str(Path(tmp) / f"{domain}.png"), "--json", *extra],
+                    cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            games = {label: json.loads(proc.communicate()[0].strip().splitlines()[-1])
+                     for label, proc in runs.items()}
+        a, b = games["recorded"], games["not recorded"]
+        ca, cb = a["cpu_seconds_per_sim_second"], b["cpu_seconds_per_sim_second"]
+        print(f"recorded: {ca:.3f} CPU s per sim s, {a['sim_seconds'] / a['wall_seconds']:.2f}x; "
+              f"not recorded: {cb:.3f}, {b['sim_seconds'] / b['wall_seconds']:.2f}x; "
+              f"recording costs {100 * (ca - cb) / cb:+.1f} % of the match's CPU")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--duration", type=float, default=10.0, help="game length, sim s")
@@ -153,6 +183,8 @@ def main() -> int:
     parser.add_argument("--domain-id", type=int, default=40)
     parser.add_argument("--save", help="keep the game's recording in this file")
     parser.add_argument("--recording", help="a game recorded before: no new game")
+    parser.add_argument("--paired", type=int, default=0, metavar="N",
+                        help="then N side-by-side pairs, recorded and not (part 3)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         rec = Path(args.recording) if args.recording else Path(tmp) / "match.mcap"
@@ -189,6 +221,7 @@ def main() -> int:
         scan_s = time.perf_counter() - t0
         print(f"read_info on the file cut in half (a scan): {scan_s:.2f} s, "
               f"{cut_info.message_count} messages read back")
+    paired(args)
     return 0
 
 

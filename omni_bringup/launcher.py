@@ -259,8 +259,15 @@ class Supervisor:
         return any(c.proc is not None and c.proc.poll() is None for c in self.children)
 
     def stop(self) -> None:
-        """SIGINT every process, SIGKILL what is left after the grace time."""
-        procs = [c.proc for c in self.children if c.proc is not None and c.proc.poll() is None]
+        """SIGINT every process, SIGKILL what is left after the grace time; the recorder's
+        process last, so that it records what the others send as they stop (their taps' last
+        batches, :mod:`omni_runtime.tap`)."""
+        last = [c for c in self.children if c.name == "recorder"]
+        self._stop([c for c in self.children if c.name != "recorder"])
+        self._stop(last)
+
+    def _stop(self, children: Sequence[_Child]) -> None:
+        procs = [c.proc for c in children if c.proc is not None and c.proc.poll() is None]
         for proc in procs:
             proc.send_signal(signal.SIGINT)
         deadline = time.monotonic() + self._grace

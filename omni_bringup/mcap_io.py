@@ -179,7 +179,7 @@ def stamped_type(definition: str) -> bool:
 _STAMP = (struct.Struct(">iI"), struct.Struct("<iI"))
 
 
-def header_stamp_ns(data: bytes) -> int | None:
+def header_stamp_ns(data: bytes | memoryview) -> int | None:
     """The leading ``builtin_interfaces/Time`` of a CDR message (sec int32, nanosec uint32
     after the 4-byte encapsulation header), in nanoseconds; None if it is not readable."""
     if len(data) < 12 or data[0] != 0:
@@ -397,7 +397,7 @@ class McapWriter:
             self._stamped.add(cid)
         return cid
 
-    def write(self, channel_id: int, data: bytes, log_time: int,
+    def write(self, channel_id: int, data: bytes | memoryview, log_time: int,
               publish_time: int | None = None, sequence: int = 0) -> None:
         """One CDR message; ``publish_time`` defaults to the header stamp (see module). A time
         or sequence out of the record's range raises ValueError, an unknown channel

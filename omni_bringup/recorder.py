@@ -32,10 +32,13 @@ from __future__ import annotations
 import functools
 import importlib
 import json
+import os
 import re
+import socket
 import subprocess
 import sys
 import time
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
@@ -51,6 +54,7 @@ from rclpy.qos import (
 )
 
 from omni_bringup import mcap_io
+from omni_runtime import tap
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError
 from omni_runtime.process import NodeSpec
@@ -139,7 +143,10 @@ def recorder_command(path: str | Path, **params: Any) -> list[str]:
 
 
 class RecorderNode(OmniNode):
-    """Subscribes raw to the topics to record and writes them into ``path`` (module docstring)."""
+    """Subscribes raw to the topics to record, or takes them from the taps, and writes them
+    into ``path`` (module docstring)."""
+
+    TAPPED = False  # its own publications are few, and a tap of it would feed itself
 
     PARAMS = (
         Param("path", "recording.mcap", "output MCAP file", read_only=True),
@@ -159,6 +166,11 @@ class RecorderNode(OmniNode):
               min=0.05, max=60.0),
         Param("queue_depth", 1000, "subscription queue per topic (keep last)", min=1,
               max=100000, read_only=True),
+        Param("tap", True, "take a topic from the processes' taps (omni_runtime.tap) when "
+              "every publisher of it is a tap's, instead of subscribing to it", read_only=True),
+        Param("tap_wait", 30.0, "wall seconds a new topic waits for the tap of its "
+              "publishers' process to name them (then it is subscribed to)",
+              min=0.0, max=300.0, read_only=True),
         Param("batch_period", 0.2, "wall seconds between two rounds that take what arrived "
               "(0: a round per wake-up, which costs a wait set per message); log times are "
               "DDS reception times, so a later take changes none", min=0.0, max=1.0,
@@ -198,6 +210,7 @@ class RecorderNode(OmniNode):
         self.write_errors = 0
         self._subs: list[Any] = []
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._taps = _Taps(self) if p["tap"] else None
         self._discover_timer = self.create_timer(p["discovery_period"], self.discover,
                                                  clock=steady)
         self.create_timer(min(0.25, p["flush_period"] / 2.0), self.writer.maybe_flush,
@@ -224,15 +237,23 @@ class RecorderNode(OmniNode):
         return not any(e.search(topic) for e in self._exclude)
 
     def discover(self) -> None:
-        """Subscribe to every new topic to record that has a publisher."""
+        """Record every new topic to record that has a publisher: from the taps when they
+        serve every publisher of it, else by subscribing to it (module docstring)."""
         if self.writer.closed:
             return
+        taps = self._taps
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.recorded or not self.wants(topic):
+            if topic in self.recorded or topic.startswith(tap.PREFIX) or not self.wants(topic):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
                 continue  # only subscribers so far: no offered QoS to match yet
+            from_taps = False
+            if taps is not None:
+                verdict = taps.decide(topic, infos)
+                if verdict is None:
+                    continue  # a tap may yet name its publishers
+                from_taps = verdict
             type_name = types[0]
             if len(types) > 1:
                 self.get_logger().warning(f"{topic} has several types {types}: recording "
@@ -245,18 +266,31 @@ class RecorderNode(OmniNode):
                 self.get_logger().error(f"not recording {topic}: {err}")
                 self.recorded[topic] = -1
                 continue
-            msg_type = message_class(type_name)
-            if msg_type is None:
-                self.get_logger().error(f"not recording {topic}: type {type_name} not importable")
-                self.recorded[topic] = -1
-                continue
-            # no QoS event handlers (rclpy's default: two per subscription, each a waitable
-            # of every round): the requested QoS is one every publisher seen offers
-            self._subs.append(self.create_subscription(
-                msg_type, topic, functools.partial(self._on_message, cid),
-                self._request_qos(offered), raw=True,
-                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)))
-            self.recorded[topic] = cid
+            if taps is not None and from_taps:
+                taps.add(topic, type_name, offered, cid, len(infos))
+                self.recorded[topic] = cid
+            else:
+                self.subscribe(topic, type_name, offered, cid)
+        if taps is not None:
+            taps.recheck()
+            if tuple(sorted(taps.topics)) != taps.requested:
+                taps.send_request()  # once for all that changed
+
+    def subscribe(self, topic: str, type_name: str, offered: Sequence[Mapping[str, Any]],
+                  cid: int) -> None:
+        """Record ``topic`` into channel ``cid`` by a raw subscription."""
+        msg_type = message_class(type_name)
+        if msg_type is None:
+            self.get_logger().error(f"not recording {topic}: type {type_name} not importable")
+            self.recorded[topic] = -1
+            return
+        # no QoS event handlers (rclpy's default: two per subscription, each a waitable
+        # of every round): the requested QoS is one every publisher seen offers
+        self._subs.append(self.create_subscription(
+            msg_type, topic, functools.partial(self._on_message, cid),
+            self._request_qos(offered), raw=True,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)))
+        self.recorded[topic] = cid
 
     def _request_qos(self, offered: Sequence[Mapping[str, Any]]) -> QoSProfile:
         reliable = all(o["reliability"] == "reliable" for o in offered)
@@ -281,13 +315,20 @@ class RecorderNode(OmniNode):
             self.get_logger().error(f"write failed: {err!r}", throttle_duration_sec=2.0)
 
     def diagnostic_values(self) -> dict[str, str]:
-        return {"topics": str(sum(1 for c in self.recorded.values() if c >= 0)),
-                "messages": str(self.writer.messages),
-                "bytes": str(self.writer.bytes),
-                "write errors": str(self.write_errors)}
+        out = {"topics": str(sum(1 for c in self.recorded.values() if c >= 0)),
+               "messages": str(self.writer.messages),
+               "bytes": str(self.writer.bytes),
+               "write errors": str(self.write_errors)}
+        if self._taps is not None:
+            out.update({"topics from taps": str(len(self._taps.topics)),
+                        "messages from taps": str(self._taps.messages),
+                        "refused batches": str(self._taps.refused)})
+        return out
 
     def close(self) -> None:
         """Finish the file: last chunk, summary, footer."""
+        if self._taps is not None:
+            self._taps.release()
         if not self.writer.closed:
             try:
                 self.writer.close()
@@ -297,6 +338,159 @@ class RecorderNode(OmniNode):
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
+
+
+class _Taps:
+    """The recorder's side of :mod:`omni_runtime.tap`: which topics come from the taps, the
+    request that says so, and the batches (module docstring)."""
+
+    def __init__(self, node: RecorderNode) -> None:
+        from omni_msgs.msg import TapBatch, TapRequest
+
+        self.node = node
+        self.id = f"{socket.gethostname()}/{os.getpid()}{node.get_fully_qualified_name()}"
+        self.wait = float(node.params["tap_wait"])
+        #: tapped topic -> (channel id, type, offered QoS, publishers when last checked)
+        self.topics: dict[str, tuple[int, str, Sequence[Mapping[str, Any]], int]] = {}
+        #: topic that went over to a subscription -> (channel id, wall ns of the change): a
+        #: tap's message of it published before that is still written, none after
+        self.cut: dict[str, tuple[int, int]] = {}
+        #: participant of a tap -> its endpoints, its made nodes, its nodes being made
+        self.sources: dict[str, tuple[Counter[str], set[str], set[str]]] = {}
+        self.first_seen: dict[str, float] = {}  # topics waiting for their publishers' taps
+        self.messages = 0
+        self.refused = 0
+        self._request_type = TapRequest
+        self.requested: tuple[str, ...] = ()
+        self._pub = node.create_publisher(TapRequest, tap.REQUEST_TOPIC, tap.LATCHED_QOS)
+        quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
+        node.create_subscription(TapBatch, tap.BATCH_TOPIC, self.on_batch, tap.BATCH_QOS,
+                                 event_callbacks=quiet)
+        node.create_subscription(TapBatch, tap.ENDPOINTS_TOPIC, self.on_endpoints,
+                                 tap.LATCHED_READER_QOS, event_callbacks=quiet)
+        node.create_timer(1.0, self.send_request, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _verdict(self, topic: str, infos: Sequence[Any]) -> bool | None:
+        """True: the taps serve every publisher of ``topic``; False: a publisher is of a process
+        without a tap (the graph shows none there), or of a made node its tap does not serve;
+        None: its process's tap has not been heard yet, or its node is still being made."""
+        taps = {tap.participant_of(i)
+                for i in self.node.get_publishers_info_by_topic(tap.ENDPOINTS_TOPIC)}
+        need: Counter[tuple[str, str]] = Counter(
+            (tap.participant_of(i), f"{i.node_namespace.rstrip('/')}/{i.node_name}")
+            for i in infos)
+        verdict: bool | None = True
+        for (participant, node), n in need.items():
+            if participant not in taps:
+                return False
+            said = self.sources.get(participant)
+            if said is None:
+                verdict = None  # its endpoints are on their way
+                continue
+            endpoints, made, _ = said
+            if endpoints[f"{topic} {node}"] >= n:
+                continue
+            if node in made:
+                return False
+            verdict = None  # being made
+        return verdict
+
+    def decide(self, topic: str, infos: Sequence[Any]) -> bool | None:
+        """Whether a new topic comes from the taps (True), by a subscription (False), or not
+        yet decided (None, for up to ``tap_wait``: see :meth:`_verdict`)."""
+        if any(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos):
+            return False  # latched: the kept value comes only by a subscription
+        verdict = self._verdict(topic, infos)
+        if verdict is None:
+            now = time.monotonic()
+            if now - self.first_seen.setdefault(topic, now) < self.wait:
+                return None
+            self.node.get_logger().warning(f"{topic}: no tap named its publishers within "
+                                           f"{self.wait:g} s; subscribing")
+            verdict = False
+        self.first_seen.pop(topic, None)
+        return verdict
+
+    def add(self, topic: str, type_name: str, offered: Sequence[Mapping[str, Any]], cid: int,
+            publishers: int) -> None:
+        self.topics[topic] = (cid, type_name, offered, publishers)
+
+    def recheck(self) -> None:
+        """A tapped topic with a publisher no tap serves goes over to a subscription (a new
+        publisher in a process with a tap gets the latched request as it joins)."""
+        for topic, (cid, type_name, offered, publishers) in list(self.topics.items()):
+            count = self.node.count_publishers(topic)
+            if count == publishers:
+                continue
+            verdict = self._verdict(topic, self.node.get_publishers_info_by_topic(topic))
+            if verdict is None:
+                continue  # a tap's process still being made: its tap has our request
+            if verdict:
+                self.topics[topic] = (cid, type_name, offered, count)
+                continue
+            self.node.get_logger().info(f"{topic}: a publisher no tap serves; subscribing")
+            del self.topics[topic]
+            self.cut[topic] = (cid, time.time_ns())
+            self.node.subscribe(topic, type_name, offered, cid)
+
+    def send_request(self) -> None:
+        """The tapped topics (on every change, and once a second: a tap drops a request not
+        renewed)."""
+        topics = tuple(sorted(self.topics))
+        if topics or self.requested:
+            self._pub.publish(self._request_type(recorder=self.id, topics=list(topics)))
+        self.requested = topics
+
+    def release(self) -> None:
+        """An empty request: the taps stop keeping messages for this recorder."""
+        if self.topics and self.node.context.ok():
+            self.topics.clear()
+            self.send_request()
+
+    def on_endpoints(self, msg: Any) -> None:
+        """A tap's list of the publishers it serves."""
+        self.sources[str(msg.source).rpartition("/")[2]] = (Counter(str(e) for e in msg.endpoints),
+                                         {str(n) for n in msg.nodes},
+                                         {str(n) for n in msg.pending})
+        if self.first_seen:
+            self.node.discover()  # topics waiting for these endpoints
+
+    def on_batch(self, msg: Any) -> None:
+        """The messages of one batch on tapped topics into the file."""
+        source = str(msg.source)
+        topics, sizes = msg.topics, msg.sizes
+        if not (len(msg.log_times) == len(msg.sequences) == len(sizes) == len(topics)) \
+                or sum(sizes) != len(msg.data):
+            self.refused += 1
+            self.node.get_logger().error(
+                f"batch {msg.seq} of {source}: {len(topics)} topics, {len(msg.log_times)} "
+                f"times, {len(msg.sequences)} sequences, {len(sizes)} sizes, "
+                f"{len(msg.data)} bytes for {sum(sizes)}: refused", throttle_duration_sec=2.0)
+            return
+        writer = self.node.writer
+        if writer.closed:
+            return
+        data = memoryview(msg.data)
+        tapped, cut = self.topics, self.cut
+        offset = 0
+        for topic, log_time, sequence, size in zip(topics, msg.log_times, msg.sequences, sizes,
+                                                   strict=True):
+            end = offset + size
+            entry = tapped.get(topic)
+            if entry is not None:
+                cid = entry[0]
+            else:
+                late = cut.get(topic)
+                cid = late[0] if late is not None and log_time < late[1] else 0
+            if cid > 0:
+                try:
+                    writer.write(cid, data[offset:end], log_time, None, sequence)
+                    self.messages += 1
+                except (OSError, ValueError, TypeError) as err:
+                    self.node.write_errors += 1
+                    self.node.get_logger().error(f"write failed: {err!r}",
+                                                 throttle_duration_sec=2.0)
+            offset = end
 
 
 def message_class(type_name: str) -> Any:

@@ -40,6 +40,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rclpy.subscription import Subscription
 
+from omni_runtime.tap import Tap
+
 __all__ = ["IntraProcess", "IntraPublisher", "enable", "for_context"]
 
 _registry: weakref.WeakKeyDictionary[Any, IntraProcess] = weakref.WeakKeyDictionary()
@@ -155,30 +157,46 @@ class IntraProcess:
 
 class IntraPublisher(Publisher):
     """A publisher that hands its messages to the subscriptions of its process directly and
-    to DDS only for readers elsewhere (module docstring). Made by ``OmniNode.create_publisher``."""
+    to DDS only for readers elsewhere (module docstring), and to the process's tap
+    (:mod:`omni_runtime.tap`) while a recorder asks for its topic. Made by
+    ``OmniNode.create_publisher`` where the process has either."""
 
     intra: IntraProcess | None = None  # set right after construction
+    tap: Tap | None = None
 
-    def attach(self, intra: IntraProcess) -> None:
+    def attach(self, intra: IntraProcess | None, tap: Tap | None = None,
+               node_name: str = "") -> None:
         self.intra = intra
+        self._topic = self.topic_name
         self._sequence = 0
         self._latched = self.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
         self._kept: deque[Any] = deque(maxlen=max(1, self.qos_profile.depth))
-        intra.add_publisher(self)
+        if intra is not None:
+            intra.add_publisher(self)
+        if tap is not None and not self._latched:  # a recorder subscribes to latched topics
+            self.tap = tap
+            tap.add_endpoint(self, self._topic, node_name)
 
     def publish(self, msg: Any) -> None:
-        intra = self.intra
-        if intra is None:
+        intra, tap = self.intra, self.tap
+        if intra is None and tap is None:
             super().publish(msg)
             return
         if not isinstance(msg, self.msg_type):  # type: ignore[arg-type]
             raise TypeError(f"Expected {self.msg_type}, got {type(msg)}")
         self._sequence += 1
+        out = msg
+        if tap is not None and self._topic in tap.wanted:
+            out = serialize_message(msg)  # once: DDS below takes the same bytes
+            tap.keep(self._topic, out, self._sequence)
+        if intra is None:
+            super().publish(out)
+            return
         if self._latched:
             self._kept.append((msg, self._sequence))
             super().publish(msg)
         elif super().get_subscription_count() > 0:  # readers in other processes
-            super().publish(msg)
+            super().publish(out)
         for entry in intra.local_subscriptions(self):
             intra.enqueue(entry, msg, self._sequence)
 
@@ -198,6 +216,9 @@ class IntraPublisher(Publisher):
         if self.intra is not None:
             self.intra.remove_publisher(self)
             self.intra = None
+        if self.tap is not None:
+            self.tap.remove_endpoint(self)
+            self.tap = None
         super().destroy()
 
 

@@ -20,7 +20,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.utilities import get_default_context
 
-from omni_runtime import intra, qos
+from omni_runtime import intra, qos, tap
 from omni_runtime.fast_init import speed_up
 from omni_runtime.params import Param, declare_params
 
@@ -82,6 +82,8 @@ class OmniNode(Node):
 
     #: Parameters of the node; subclasses extend this tuple.
     PARAMS: ClassVar[tuple[Param, ...]] = ()
+    #: Whether the node's publishers serve the process's tap (the recorder's is not).
+    TAPPED: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -97,8 +99,9 @@ class OmniNode(Node):
         overrides = [Parameter(k, value=v) for k, v in (parameter_overrides or {}).items()]
         # before rclpy's __init__, which already creates entities (the /clock subscription of
         # use_sim_time among them) through the two methods below
-        self._intra = intra.for_context(context if context is not None
-                                        else get_default_context())
+        ctx = context if context is not None else get_default_context()
+        self._intra = intra.for_context(ctx)
+        self._tap = tap.for_context(ctx) if self.TAPPED else None
         super().__init__(
             name,
             namespace=namespace,
@@ -106,6 +109,9 @@ class OmniNode(Node):
             cli_args=cli_args,
             parameter_overrides=overrides or None,
         )
+        if self._tap is not None:
+            self._tap.attach(self)
+            self._tap.node_started(self.get_fully_qualified_name())
         self.params: dict[str, Any] = declare_params(self, self.PARAMS, self.on_parameters_changed)
         self.rejections: Counter[str] = Counter()
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE)
@@ -114,14 +120,15 @@ class OmniNode(Node):
         )
 
     def create_publisher(self, *args: Any, **kwargs: Any) -> Any:
-        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`), and
-        the type's fast constructor (:mod:`~omni_runtime.fast_init`)."""
+        """rclpy's, with intra-process delivery where the process has it (:mod:`intra`), the
+        process's tap for a recorder (:mod:`~omni_runtime.tap`), and the type's fast
+        constructor (:mod:`~omni_runtime.fast_init`)."""
         speed_up(args[0] if args else kwargs.get("msg_type"))
-        if self._intra is None:
+        if self._intra is None and self._tap is None:
             return super().create_publisher(*args, **kwargs)
         pub = super().create_publisher(*args, publisher_class=intra.IntraPublisher, **kwargs)
         assert isinstance(pub, intra.IntraPublisher)
-        pub.attach(self._intra)
+        pub.attach(self._intra, self._tap, self.get_fully_qualified_name())
         return pub
 
     def create_subscription(self, *args: Any, **kwargs: Any) -> Any:

@@ -21,7 +21,7 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from omni_runtime import intra
+from omni_runtime import intra, tap
 from omni_runtime.dds_profile import (
     PARTICIPANT_ID_VAR,
     PROFILE_VARS,
@@ -86,6 +86,9 @@ def run_nodes(
     the supervisor gives each process it starts. A profile the environment names is kept, with
     the property and the id added (one that cannot be parsed is used as it is: delivery stays
     off, said on stderr).
+
+    The process has a tap (:mod:`omni_runtime.tap`), which a recorder may ask for the
+    messages of the topics it records; ``OMNI_TAP=0`` in the environment turns it off.
     """
     context = Context()
     intra_process = (intra_process and executor != "stock" and len(specs) > 1
@@ -112,6 +115,7 @@ def run_nodes(
         os.environ[named] = str(profile)
     if intra_process:
         intra.enable(context)
+    taps = tap.enable(context) if os.environ.get("OMNI_TAP", "1") != "0" else None
     rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
                signal_handler_options=SignalHandlerOptions.NO)
     spinner = (SingleThreadedExecutor if executor == "stock" else LeanExecutor)(context=context)
@@ -133,6 +137,8 @@ def run_nodes(
                        parameter_overrides=spec.parameters)
             nodes.append(node)
             spinner.add_node(node)
+            if taps is not None and getattr(node, "TAPPED", False):
+                taps.node_made(node.get_fully_qualified_name())
             if profile is not None:
                 if given is None:
                     os.environ.pop(named, None)
@@ -157,6 +163,8 @@ def run_nodes(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if taps is not None:
+            taps.close()  # what the nodes published since the last batch
         spinner.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()

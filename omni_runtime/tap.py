@@ -1,0 +1,221 @@
+"""Taps: a recorder takes what a process's nodes publish from the process itself, in batches.
+
+Why: a recorder that subscribes to every topic is one more DDS reader of every message. Measured
+in a 4v4 match (``bench/bench_recording.py``, 4382 recorded messages per sim second), that cost
+about 100 us a message: 28 us in the recorder's main thread, 56 us in its Fast DDS threads, and
+the writer's delivery to one more reader besides. No per-message reader gets near 10 us on this
+machine, so the messages of a process travel to the recorder together instead.
+
+How:
+
+- Every process run by :func:`omni_runtime.process.run_nodes` has a :class:`Tap`
+  (``OMNI_TAP=0`` turns it off), attached to its first node that is not a recorder. It
+  publishes :data:`BATCH_TOPIC` (``omni_msgs/TapBatch``) and listens to :data:`REQUEST_TOPIC`
+  (``omni_msgs/TapRequest``, latched), hidden topics.
+- A recorder (``omni_bringup.recorder``) asks for the topics it takes from taps. From then on,
+  every message the process's nodes publish on such a topic is serialized once
+  (``rclpy.serialization``; the same bytes go on to DDS when a reader in another process wants
+  them, so nothing is serialized twice) and kept with its wall-clock time and its publisher's
+  count. Every :data:`PERIOD` (wall time) the kept messages go out in one ``TapBatch``.
+- The tap latches the list of every publisher it could serve (topic and node) on
+  :data:`ENDPOINTS_TOPIC` whenever it changes, with the process's nodes, made or still being
+  made. From it the recorder decides per topic: it taps a topic when every publisher of it in
+  the graph is such an endpoint, waits while a publisher's node is still being made, and
+  else subscribes to it as before.
+- A latched (transient-local) publisher is never tapped: the recorder subscribes to latched
+  topics, and so gets the value published before it joined.
+- Without a live request (no recorder matched, or its request not renewed for
+  :data:`REQUEST_TIMEOUT`), nothing is serialized or kept: a process pays only a 10 Hz timer.
+
+Limits: a process killed by SIGKILL loses the messages it published since its last batch (at
+most :data:`PERIOD`); a process stopped by SIGINT sends them when its nodes are destroyed.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+import weakref
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["BATCH_QOS", "BATCH_TOPIC", "ENDPOINTS_TOPIC", "LATCHED_QOS",
+           "LATCHED_READER_QOS", "PERIOD", "PREFIX",
+           "REQUEST_TIMEOUT", "REQUEST_TOPIC", "Tap", "enable", "for_context", "participant_of"]
+
+PREFIX = "/_tap/"
+"""The taps' own (hidden) topics start with it; a recorder never records them."""
+BATCH_TOPIC = PREFIX + "batch"
+ENDPOINTS_TOPIC = PREFIX + "endpoints"
+REQUEST_TOPIC = PREFIX + "request"
+PERIOD = 0.1
+"""Wall seconds between two batches of a process."""
+REQUEST_TIMEOUT = 3.0
+"""A recorder's request not renewed for this many wall seconds is dropped."""
+BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The writers of the endpoints and the requests: a late joiner gets the last of each."""
+LATCHED_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Their readers: deep, since the depth is of the topic, not of each writer (the taps of a
+match's 11 processes announce some 150 times while their nodes are made)."""
+
+_taps: weakref.WeakKeyDictionary[Any, Tap] = weakref.WeakKeyDictionary()
+
+
+def enable(context: Any) -> Tap:
+    """The tap of ``context``, made on the first call (by ``run_nodes``)."""
+    tap = _taps.get(context)
+    if tap is None:
+        tap = _taps[context] = Tap()
+    return tap
+
+
+def for_context(context: Any) -> Tap | None:
+    """The tap of ``context``, or None where the process has none."""
+    return _taps.get(context)
+
+
+def participant_of(info: Any) -> str:
+    """The DDS participant (the process) of an endpoint of the graph (rclpy's
+    ``TopicEndpointInfo``): its GUID prefix, the first 12 bytes of the endpoint's GID, in hex."""
+    return bytes(info.endpoint_gid[:12]).hex()
+
+
+class Tap:
+    """The messages of one process on the requested topics, sent in batches (module docstring)."""
+
+    def __init__(self) -> None:
+        #: "<hostname>/<pid>/<participant>" (participant: :func:`participant_of`, from attach)
+        self.source = f"{socket.gethostname()}/{os.getpid()}"
+        #: topics some live recorder asked for; read by every tapped publish
+        self.wanted: frozenset[str] = frozenset()
+        self._requests: dict[str, tuple[float, frozenset[str]]] = {}
+        self._endpoints: dict[int, str] = {}  # id(publisher) -> "topic node"
+        self._nodes: dict[str, bool] = {}  # fully qualified name -> made
+        self._announced: tuple[list[str], dict[str, bool]] | None = None  # what was last sent
+        self._topics: list[str] = []
+        self._times: list[int] = []
+        self._sequences: list[int] = []
+        self._data: list[bytes] = []
+        self._seq = 0
+        self._node: Node | None = None
+        self._pub: Any = None
+
+    # -- the process side -----------------------------------------------------------------
+    def attach(self, node: Node) -> None:
+        """Make the tap's publisher, subscription and timer on ``node`` (the first one only).
+        rclpy's own ``create_*`` are called, so these are neither tapped nor intra-process."""
+        if self._node is not None:
+            return
+        from omni_msgs.msg import TapBatch, TapRequest
+
+        self._node = node
+        self._batch_type = TapBatch
+        self._pub = Node.create_publisher(node, TapBatch, BATCH_TOPIC, BATCH_QOS)
+        self._endpoints_pub = Node.create_publisher(node, TapBatch, ENDPOINTS_TOPIC, LATCHED_QOS)
+        self.source += "/" + next(  # the DDS participant, as the graph shows its endpoints
+            (participant_of(i) for i in node.get_publishers_info_by_topic(ENDPOINTS_TOPIC)
+             if i.node_name == node.get_name() and i.node_namespace == node.get_namespace()),
+            "")
+        Node.create_subscription(node, TapRequest, REQUEST_TOPIC, self._on_request,
+                                LATCHED_READER_QOS)
+        node.create_timer(PERIOD, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def add_endpoint(self, publisher: Any, topic: str, node_name: str) -> None:
+        self._endpoints[id(publisher)] = f"{topic} {node_name}"
+
+    def remove_endpoint(self, publisher: Any) -> None:
+        self._endpoints.pop(id(publisher), None)
+
+    def node_started(self, name: str) -> None:
+        """Node ``name`` is being made (``OmniNode``, before its own publishers): a recorder
+        waits for its endpoints."""
+        self._nodes[name] = False
+        self.announce()
+
+    def node_made(self, name: str) -> None:
+        """Node ``name`` is made (``run_nodes``): its endpoints are all known."""
+        self._nodes[name] = True
+        self.announce()
+
+    def announce(self) -> None:
+        """Latch the endpoints and the nodes when they changed (sent before the executor
+        spins: a recorder learns them as soon as it matches)."""
+        state = (sorted(self._endpoints.values()), dict(self._nodes))
+        if self._node is None or state == self._announced:
+            return
+        self._announced = state
+        self._seq += 1
+        self._endpoints_pub.publish(self._batch_type(
+            source=self.source, seq=self._seq, endpoints=state[0],
+            nodes=sorted(n for n, made in state[1].items() if made),
+            pending=sorted(n for n, made in state[1].items() if not made)))
+
+    def keep(self, topic: str, data: bytes, sequence: int) -> None:
+        """One published message of a wanted topic (its CDR bytes)."""
+        self._topics.append(topic)
+        self._times.append(time.time_ns())
+        self._sequences.append(sequence & 0xFFFFFFFF)
+        self._data.append(data)
+
+    def _on_request(self, msg: Any) -> None:
+        recorder = str(msg.recorder)
+        topics = frozenset(str(t) for t in msg.topics)
+        if topics:
+            self._requests[recorder] = (time.monotonic(), topics)
+        else:
+            self._requests.pop(recorder, None)
+        self._update_wanted()
+
+    def _update_wanted(self) -> None:
+        now = time.monotonic()
+        for recorder, (renewed, _) in list(self._requests.items()):
+            if now - renewed > REQUEST_TIMEOUT:
+                del self._requests[recorder]
+        self.wanted = frozenset().union(*(t for _, t in self._requests.values()))
+
+    def flush(self) -> None:
+        """Send what was kept, and the endpoints when due; nothing while no recorder is matched
+        (what was kept then is dropped: no one asked for it any longer)."""
+        if self._pub is None:
+            return
+        self.announce()
+        self._update_wanted()
+        if self._pub.get_subscription_count() == 0:
+            self.wanted = frozenset()
+            self._requests.clear()
+            self._clear()
+            return
+        if not self._data:
+            return
+        msg = self._batch_type()
+        self._seq += 1
+        msg.source = self.source
+        msg.seq = self._seq
+        msg.topics = self._topics
+        msg.log_times = self._times
+        msg.sequences = self._sequences
+        msg.sizes = [len(d) for d in self._data]
+        msg.data = b"".join(self._data)
+        self._clear()
+        self._pub.publish(msg)
+
+    def _clear(self) -> None:
+        self._topics, self._times, self._sequences, self._data = [], [], [], []
+
+    def close(self) -> None:
+        """The last batch (the process's nodes are being destroyed)."""
+        if self._node is not None and self._data and self._node.context.ok():
+            self.flush()
+        self._pub = None
+        self._node = None

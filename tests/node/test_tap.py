@@ -1,0 +1,135 @@
+"""Taps (omni_runtime.tap): the recorder takes a process's topics from the process's batches.
+
+The process (tap_source.py, run by ``run_nodes``) publishes a counter and its in-process echo,
+and latches a value; the recorder is ``omni-node recorder`` in its own process, as in a match.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from omni_msgs.msg import TapBatch
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import String, UInt32
+
+from omni_bringup import mcap_io
+from omni_bringup.recorder import recorder_command
+from omni_runtime import qos, tap
+from omni_runtime.testing import RosHarness
+
+ROOT = Path(__file__).resolve().parents[2]
+SOURCE = Path(__file__).with_name("tap_source.py")
+TOPICS = ["/tap/count", "/tap/echo", "/tap/latched"]
+
+
+def _recorder(ros: RosHarness, path: Path, **params: Any) -> tuple[subprocess.Popen[bytes], Any]:
+    log = open(path.with_suffix(".log"), "wb")  # noqa: SIM115 (the process owns it)
+    proc = subprocess.Popen(recorder_command(path, topics=TOPICS, **params), env=ros.env(),
+                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    diag = ros.subscribe(DiagnosticArray, "/diagnostics", qos.STATE)
+    diag.wait(lambda m: any(s.name == "/recorder" for s in m.status), timeout=60.0,
+              what="the recorder's diagnostics")
+    return proc, diag
+
+
+def _recorder_values(diag: Any) -> dict[str, str]:
+    for msg in reversed(diag.messages):
+        for status in msg.status:
+            if status.name == "/recorder":
+                return {v.key: v.value for v in status.values}
+    return {}
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> int:
+    proc.send_signal(signal.SIGINT)
+    return proc.wait(timeout=30)
+
+
+def _end(proc: subprocess.Popen[bytes]) -> None:
+    """Whatever happened: the process is gone."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=30)
+
+
+def _values(path: Path, topic: str) -> list[mcap_io.RecordedMessage]:
+    return [m for m in mcap_io.read_messages(path, [topic])]
+
+
+def test_the_recorder_takes_a_process_s_topics_from_its_tap(ros: RosHarness,
+                                                           tmp_path: Path) -> None:
+    path = tmp_path / "tap.mcap"
+    recorder, diag = _recorder(ros, path)
+    report = ros.subscribe(String, "/tap/report", qos.LATCHED)
+    source = subprocess.Popen([sys.executable, str(SOURCE)], env=ros.env())
+    try:
+        # a batch that does not add up is refused, and changes nothing in the file
+        forged = ros.publisher(TapBatch, tap.BATCH_TOPIC, tap.BATCH_QOS)
+        ros.wait_for_subscribers(forged, timeout=20.0)
+        forged.publish(TapBatch(source="forged/1", seq=1, topics=["/tap/count"],
+                                log_times=[1], sequences=[1], sizes=[5], data=b"abc"))
+        got = report.wait(lambda m: True, what="the echo's report", timeout=60.0)
+        # the recorder is no subscriber of the tapped topics: the echo (in-process) is the
+        # only one of /tap/count, and /tap/echo has none
+        assert ros.io.count_subscribers("/tap/count") == 1
+        assert ros.io.count_subscribers("/tap/echo") == 0
+        assert ros.io.count_subscribers("/tap/latched") == 1  # the recorder's
+        assert _stop(source) == 0
+        ros.spin_for(1.5)  # its last batch, and a diagnostics round of the recorder
+        values = _recorder_values(diag)
+    finally:
+        _end(source)
+        assert _stop(recorder) == 0
+    data = json.loads(got.data)
+    assert data["got"] == list(range(1, 301))
+    assert data["wanted"] == ["/tap/count", "/tap/echo"]
+    assert values["topics from taps"] == "2"
+    assert int(values["refused batches"]) >= 1
+    for topic in ("/tap/count", "/tap/echo"):
+        recorded = _values(path, topic)
+        assert [deserialize_message(m.data, UInt32).data for m in recorded] == \
+            list(range(1, 301)), topic
+        assert all(a.log_time <= b.log_time for a, b in itertools.pairwise(recorded))
+        assert recorded[0].qos and recorded[0].qos[0]["reliability"] == "reliable"
+    kept = _values(path, "/tap/latched")
+    assert [deserialize_message(m.data, String).data for m in kept] == ["kept"]
+    # rosbags, an independent reader, deserialises every message
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        n = sum(1 for c, _, raw in reader.messages() if reader.deserialize(raw, c.msgtype))
+    assert n == 601
+
+
+def test_a_publisher_no_tap_serves_moves_the_topic_to_a_subscription(
+        ros: RosHarness, tmp_path: Path) -> None:
+    path = tmp_path / "mixed.mcap"
+    recorder, _ = _recorder(ros, path)
+    report = ros.subscribe(String, "/tap/report", qos.LATCHED)
+    source = subprocess.Popen([sys.executable, str(SOURCE)], env=ros.env())
+    try:
+        own = ros.publisher(UInt32, "/tap/count", qos.STREAM)
+        # the recorder subscribes once it sees this publisher (its next discovery)
+        ros.spin_until(lambda: ros.io.count_subscribers("/tap/count") == 2, timeout=30.0)
+        ros.spin_for(0.5)  # and has matched us
+        for k in range(1001, 1051):
+            own.publish(UInt32(data=k))
+            ros.spin_for(0.01)
+        report.wait(lambda m: True, what="the echo's report", timeout=60.0)
+        assert _stop(source) == 0
+        ros.spin_for(0.5)
+    finally:
+        _end(source)
+        assert _stop(recorder) == 0
+    got = [deserialize_message(m.data, UInt32).data for m in _values(path, "/tap/count")]
+    assert [v for v in got if v > 1000] == list(range(1001, 1051))  # all of ours
+    mine = [v for v in got if v <= 300]
+    assert len(mine) == len(set(mine)), "a message recorded twice"
+    assert mine == sorted(mine) and mine[-1] == 300
