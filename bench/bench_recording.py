@@ -167,7 +167,7 @@ def paired(args: argparse.Namespace) -> None:
                      str(args.duration), "--domain-id", str(domain), "--report",
                      str(Path(tmp) / f"{domain}.png"), "--json", *extra],
                     cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-            games = {label: json.loads(proc.communicate()[0].strip().splitlines()[-1])
+            games = {label: json.loads(proc.communicate()[0])
                      for label, proc in runs.items()}
         a, b = games["recorded"], games["not recorded"]
         ca, cb = a["cpu_seconds_per_sim_second"], b["cpu_seconds_per_sim_second"]

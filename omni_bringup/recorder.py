@@ -340,6 +340,10 @@ class RecorderNode(OmniNode):
         super().destroy_node()
 
 
+RECHECKED = 16
+"""Tapped topics whose publishers one discovery round looks at (in turn)."""
+
+
 class _Taps:
     """The recorder's side of :mod:`omni_runtime.tap`: which topics come from the taps, the
     request that says so, and the batches (module docstring)."""
@@ -360,6 +364,7 @@ class _Taps:
         self.first_seen: dict[str, float] = {}  # topics waiting for their publishers' taps
         self.messages = 0
         self.refused = 0
+        self._recheck_at = 0
         self._request_type = TapRequest
         self.requested: tuple[str, ...] = ()
         self._pub = node.create_publisher(TapRequest, tap.REQUEST_TOPIC, tap.LATCHED_QOS)
@@ -417,8 +422,16 @@ class _Taps:
 
     def recheck(self) -> None:
         """A tapped topic with a publisher no tap serves goes over to a subscription (a new
-        publisher in a process with a tap gets the latched request as it joins)."""
-        for topic, (cid, type_name, offered, publishers) in list(self.topics.items()):
+        publisher in a process with a tap gets the latched request as it joins). A call looks
+        at :data:`RECHECKED` topics in turn: counting a topic's publishers walks the graph,
+        and all of a match's 117 every discovery took 12 % of the recorder's time."""
+        topics = list(self.topics.items())
+        if not topics:
+            return
+        start = self._recheck_at % len(topics)
+        self._recheck_at = start + RECHECKED
+        for topic, (cid, type_name, offered, publishers) in (topics + topics)[
+                start:start + min(RECHECKED, len(topics))]:
             count = self.node.count_publishers(topic)
             if count == publishers:
                 continue
