@@ -56,6 +56,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from itertools import accumulate, pairwise
 from typing import Literal
 
 import cv2
@@ -69,9 +70,10 @@ from omni_vision.segmentation import (
     ColourClass,
     ColourTable,
     ColourThresholds,
+    LabelBox,
     PixelOrder,
     PolarSampler,
-    blobs,
+    blobs_in_box,
     circular_runs,
 )
 
@@ -369,9 +371,10 @@ class VisionDetector:
         flags = self._flags(frame)
         bodies = self._bodies(frame)
         balls = self._balls(frame)
+        intervals = [self._interval_bearings(b.row0, b.nrows) for b, _ in bodies]
         goals = []
         for name in GOALS:
-            g = self._goal(frame, name, [b for b, _ in bodies])
+            g = self._goal(frame, name, intervals)
             if g is not None:
                 goals.append(g)
         named = self._name_flags(flags, goals)
@@ -417,23 +420,25 @@ class VisionDetector:
         mid = 0.5 * (blob.col0 + blob.col1)
         return float(blob.area * self.sampler.radius(mid) * self.sampler.db * self.sampler.dr)
 
-    def _field_below(self, bits: np.ndarray, rows: Sequence[int] | np.ndarray, col: int) -> bool:
+    @staticmethod
+    def _field_below(bits: np.ndarray, rows: Iterable[int], col: int) -> bool:
         """True when carpet or line is seen in the two samples below (nearer the centre)
         ``col`` in any of ``rows``: the ground in front of an object's foot (two samples and
-        several rows, as a partial row at an object's side may show the ground behind it)."""
+        several rows, as a partial row at an object's side may show the ground behind it).
+        Read sample by sample (``item``, a Python int): a few samples, where a slice and a
+        reduction cost several numpy calls."""
         if col < 1:
             return False
-        region = bits[np.asarray(rows), max(0, col - 2):col]
-        return bool(np.bitwise_and(region, _FIELD).any())
+        return any(bits.item(j, col - 1) & _FIELD or (col >= 2 and bits.item(j, col - 2) & _FIELD)
+                   for j in rows)
 
     @staticmethod
-    def _field_below_each(bits: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """:meth:`_field_below` of each row ``rows[i]`` alone at column ``cols[i]``, at once."""
-        c1, c2 = cols - 1, cols - 2
-        near = (np.bitwise_and(bits[rows, np.maximum(c1, 0)], _FIELD) != 0) & (c1 >= 0)
-        far = (np.bitwise_and(bits[rows, np.maximum(c2, 0)], _FIELD) != 0) & (c2 >= 0)
-        out: np.ndarray = near | far
-        return out
+    def _field_below_each(bits: np.ndarray, rows: Sequence[int], cols: Sequence[int]
+                          ) -> list[bool]:
+        """:meth:`_field_below` of each row ``rows[i]`` alone at column ``cols[i]``."""
+        item = bits.item
+        return [bool((k >= 1 and item(j, k - 1) & _FIELD) or (k >= 2 and item(j, k - 2) & _FIELD))
+                for j, k in zip(rows, cols, strict=True)]
 
     @staticmethod
     def _overlap(a0: float, a1: float, b0: float, b1: float, margin: float) -> bool:
@@ -450,12 +455,14 @@ class VisionDetector:
     # ---- flags -------------------------------------------------------------------------------
     def _flags(self, f: _Frame) -> list[FlagDetection]:
         s, nb = self.sampler, self.sampler.rows
-        both = (f.n_yellow > 0) & (f.n_blue > 0)
-        anyc = (f.n_yellow + f.n_blue) > 0
-        runs = circular_runs(both)
+        both_rows = (f.n_yellow > 0) & (f.n_blue > 0)
+        runs = circular_runs(both_rows)
         if len(runs) > self.config.max_regions:
             runs = sorted(runs, key=lambda r: -r[1])[:self.config.max_regions]
         out: list[FlagDetection] = []
+        if not runs:
+            return out
+        both, anyc = both_rows.tolist(), ((f.n_yellow + f.n_blue) > 0).tolist()
         for start, length in runs:
             lo = 0
             while lo < 2 and anyc[(start - 1 - lo) % nb] and not both[(start - 1 - lo) % nb]:
@@ -469,25 +476,26 @@ class VisionDetector:
             f.flag_rows[rows] = True
             y, b = f.yellow[rows], f.blue[rows]
             union = y | b
-            weights = union.sum(axis=1).astype(float)
-            if weights.sum() < 3:
+            weights = union.sum(axis=1).tolist()  # samples per row (ints: sums below exact)
+            total = sum(weights)
+            if total < 3:
                 continue
             end, bands = self._bands(y, b, weights)
             # the base: the first flag sample of each core row (both colours present)
-            core = union[lo:lo + length]
-            firsts = core.argmax(axis=1)
-            core_rows = rows[lo:lo + length]
+            firsts = union[lo:lo + length].argmax(axis=1).tolist()
+            core_rows = [(start + i) % nb for i in range(length)]
             visible = self._field_below_each(f.bits, core_rows, firsts)
             base_radius: float | None = None
             distance: float | None = None
-            if int(np.count_nonzero(visible)) * 2 > visible.size:
+            if sum(visible) * 2 > len(visible):
                 # rows whose bottom band is cut by the pixel grid start higher: leave them out
-                med = _median(firsts.tolist())
-                good = firsts[np.abs(firsts - med) <= 1.0]
-                base = float(good.mean()) if good.size else med
+                med = _median(firsts)
+                good = [k for k in firsts if abs(k - med) <= 1.0]
+                base = sum(good) / len(good) if good else med  # np.mean's value: exact sum
                 base_radius = s.radius(base) - 0.5 * s.dr
                 distance = self.flag_distance(base_radius)
-            centre = float((weights * (np.arange(rows.size) + 0.5)).sum() / weights.sum())
+            # weighted mean row: integer weights times half-integers, sums exact in any order
+            centre = sum(w * (i + 0.5) for i, w in enumerate(weights)) / total
             conf = 1.0 if end is not None else 0.4
             if distance is None:
                 conf *= 0.7
@@ -496,23 +504,24 @@ class VisionDetector:
         return out
 
     @staticmethod
-    def _bands(y: np.ndarray, b: np.ndarray, weights: np.ndarray
+    def _bands(y: np.ndarray, b: np.ndarray, weights: list[int]
                ) -> tuple[str | None, tuple[str, ...]]:
         """The end and the band colours (bottom to top) of a flag's rows: a majority vote per
         column over the rows the flag fills (the partial rows at its sides are left out), then
         runs of one column dropped while more than three bands remain (the pixel grid makes the
-        band boundaries ragged)."""
-        dense = weights >= 0.8 * weights.max()
-        ycol, bcol = y[dense].sum(axis=0), b[dense].sum(axis=0)
-        lab = np.where(ycol > bcol, 1, np.where(bcol > ycol, 2, 0))
+        band boundaries ragged). The runs of the vote (columns without a majority skipped) are
+        found at once, where the changes of sign of the votes lie."""
+        top = 0.8 * max(weights)
+        dense = [i for i, w in enumerate(weights) if w >= top]
+        vote = y[dense].sum(axis=0) - b[dense].sum(axis=0)  # > 0: yellow, < 0: blue
+        yellow = vote[vote != 0] > 0
         runs: list[list[int]] = []  # [label, columns]
-        for label in lab.tolist():
-            if not label:
-                continue
-            if runs and runs[-1][0] == label:
-                runs[-1][1] += 1
-            else:
-                runs.append([label, 1])
+        if yellow.size:
+            cuts = [0, *(np.flatnonzero(yellow[1:] != yellow[:-1]) + 1).tolist(), yellow.size]
+            label = 1 if yellow[0] else 2
+            for a, z in pairwise(cuts):
+                runs.append([label, z - a])
+                label = 3 - label  # the runs alternate
         while len(runs) > 3:
             thin = [i for i, r in enumerate(runs) if r[1] == 1]
             if not thin:
@@ -554,7 +563,10 @@ class VisionDetector:
         return out
 
     # ---- goals -------------------------------------------------------------------------------
-    def _goal(self, f: _Frame, name: str, bodies: Sequence[Blob]) -> GoalDetection | None:
+    def _goal(self, f: _Frame, name: str, bodies: Sequence[tuple[float, float]]
+              ) -> GoalDetection | None:
+        """The goal ``name`` (module doc); ``bodies`` are the bearing intervals of the robots
+        and dark obstacles."""
         cfg, s, nb = self.config, self.sampler, self.sampler.rows
         mask = f.yellow if name == "yellow" else f.blue
         counts = f.n_yellow if name == "yellow" else f.n_blue
@@ -562,8 +574,9 @@ class VisionDetector:
         runs = circular_runs(ok)
         if not runs:
             return None
-        areas = [int(counts[(st + np.arange(ln)) % nb].sum()) for st, ln in runs]
-        seed = int(np.argmax(areas))
+        pre = [0, *accumulate(counts.tolist())]  # goal samples of the rows before each row
+        areas = [pre[min(st + ln, nb)] - pre[st] + pre[max(0, st + ln - nb)] for st, ln in runs]
+        seed = areas.index(max(areas))
         if areas[seed] < cfg.min_goal_area:
             return None
         reasons: list[str] = []
@@ -619,8 +632,7 @@ class VisionDetector:
         # is lower than the mirror's focus, so it can hide only the lower part of a goal; one
         # standing inside the interval, clear of both edges, leaves the posts measurable (the
         # centre comes from the posts), so only a robot at an edge makes the goal untrusted.
-        for body in bodies:
-            b0, b1 = self._interval_bearings(body.row0, body.nrows)
+        for b0, b1 in bodies:
             if any(self._overlap(e, e, b0, b1, cfg.occlusion_margin)
                    for e in (left_edge, right_edge)):
                 reasons.append("robot")
@@ -660,10 +672,10 @@ class VisionDetector:
         the goal's foot (at the edge row next to the gap) would be."""
         if gap <= 0:
             return True
-        ks = np.flatnonzero(mask[edge_row])
-        if ks.size == 0:
+        row = mask[edge_row]
+        k = int(row.argmax())  # the first goal sample (argmax: the first True)
+        if not row[k]:
             return False
-        k = int(ks[0])
         rows = (gap_start + np.arange(gap)) % self.sampler.rows
         region = f.bits[rows, max(0, k - 2):k + 1]
         return not bool((np.bitwise_and(region, _FIELD) != 0).any())
@@ -671,13 +683,14 @@ class VisionDetector:
     def _edge_area(self, f: _Frame, mask: np.ndarray, seq: list[int]) -> float:
         """Rows' worth of goal colour along ``seq`` (from a row inside the goal outwards),
         measured within the radial span of the first row: the edge's sub-row position."""
-        ks = np.flatnonzero(mask[seq[0]])
-        if ks.size == 0:
+        row = mask[seq[0]]
+        k0 = int(row.argmax())  # the first and the last goal sample of the row
+        if not row[k0]:
             return 0.0
-        k0, k1 = int(ks[0]), int(ks[-1]) + 1
+        k1 = row.size - int(row[::-1].argmax())
         total = 0.0
         for j in seq:
-            if f.flag_rows[j] and j != seq[0]:
+            if j != seq[0] and f.flag_rows.item(j):
                 continue
             total += float(np.count_nonzero(mask[j, k0:k1])) / (k1 - k0)
         return total
@@ -687,28 +700,31 @@ class VisionDetector:
         """Distance of the post at the edge rows ``rows`` (outermost first) from its foot, else
         its top; and the occlusion reasons found there (``foot``, ``edge``)."""
         s, cfg, nb = self.sampler, self.config, self.sampler.rows
-        sub = mask[rows]
-        has = sub.any(axis=1)
-        if not has.any():
+        firsts, lasts = [], []  # per row its first and last goal sample (cols, -1: none)
+        for r in rows:
+            row = mask[r]
+            k = int(row.argmax())
+            found = bool(row[k])
+            firsts.append(k if found else s.cols)
+            lasts.append(s.cols - 1 - int(row[::-1].argmax()) if found else -1)
+        k = min(firsts)
+        if k == s.cols:
             return None, []
-        firsts = np.where(has, sub.argmax(axis=1), s.cols)
-        k = int(firsts.min())
-        j = rows[int(np.flatnonzero(firsts == k)[-1])]  # the innermost row at the foot
+        j = rows[len(firsts) - 1 - firsts[::-1].index(k)]  # the innermost row at the foot
         reasons: list[str] = []
         if self._field_below(f.bits, rows, k):
             d = self._ground(s.radius(k) - 0.5 * s.dr)
             # beside the post at its foot the field must be seen (else something hides it)
             beside = [(rows[0] + outward * (m + 1)) % nb for m in range(2)]
-            region = f.bits[beside, max(0, k - 3):k]
-            if region.size and not (np.bitwise_and(region, _FIELD) != 0).any():
+            if k >= 1 and not any(f.bits.item(r, c) & _FIELD for r in beside
+                                  for c in range(max(0, k - 3), k)):
                 reasons.append("edge")
             if d is not None:
                 return d + cfg.field.post_radius, reasons
-        elif k >= 1 and not (f.bits[j, k - 1] & ColourClass.BALL.bit):
+        elif k >= 1 and not (f.bits.item(j, k - 1) & ColourClass.BALL.bit):
             reasons.append("foot")
         # the top: the goal's known height
-        lasts = np.where(has, s.cols - 1 - sub[:, ::-1].argmax(axis=1), -1)
-        kt = int(lasts.max())
+        kt = max(lasts)
         if 0 <= kt < s.cols - 1:
             e = s.elevation(kt + 0.5)
             dh = cfg.field.goal_height - self.mirror.focus_height
@@ -723,15 +739,15 @@ class VisionDetector:
         cfg, s = self.config, self.sampler
         if cfg.max_balls == 0:
             return []
-        mask = np.bitwise_and(f.bits, ColourClass.BALL.bit)
-        found, labels = blobs(mask, cfg.min_ball_area, cfg.max_regions)
+        found, box = blobs_in_box(np.bitwise_and(f.bits, ColourClass.BALL.bit),
+                                  cfg.min_ball_area, cfg.max_regions)
         R, h = cfg.field.ball_radius, self.mirror.focus_height
         out: list[tuple[Blob, ObjectDetection]] = []
         for blob in found:
             bearing = s.bearing(blob.row0 + 0.5 * blob.nrows)
-            j = self._row_at_col(labels, blob, blob.col0)
+            j = self._row_at_col(box, blob, blob.col0)
             distance: float | None = None
-            if self._field_below(f.bits, [j], blob.col0):
+            if self._field_below(f.bits, (j,), blob.col0):
                 e_low = s.elevation(blob.col0 - 0.5)
                 e_mid = 0.5 * (e_low + s.elevation(blob.col1 + 0.5))
                 if e_low < 0.0 and e_mid < 0.0:
@@ -754,27 +770,28 @@ class VisionDetector:
 
     def _bodies(self, f: _Frame) -> list[tuple[Blob, ObjectDetection]]:
         cfg, s = self.config, self.sampler
-        mask = np.bitwise_and(f.bits, _BODY)
-        found, labels = blobs(mask, cfg.min_robot_area, cfg.max_regions)
+        found, box = blobs_in_box(np.bitwise_and(f.bits, _BODY), cfg.min_robot_area,
+                                  cfg.max_regions)
         if not found:
             return []
         n = max(max(b.labels) for b in found) + 1  # labels.max() of the blobs, not the grid
-        cyan = np.bincount(labels[np.bitwise_and(f.bits, ColourClass.CYAN.bit) != 0],
-                           minlength=n)
-        magenta = np.bincount(labels[np.bitwise_and(f.bits, ColourClass.MAGENTA.bit) != 0],
-                              minlength=n)
+        # marker samples per label; the markers are body classes, so all lie in the box
+        window = box.window(f.bits)
+        cyan = np.bincount(box.labels[np.bitwise_and(window, ColourClass.CYAN.bit) != 0],
+                           minlength=n).tolist()
+        magenta = np.bincount(box.labels[np.bitwise_and(window, ColourClass.MAGENTA.bit) != 0],
+                              minlength=n).tolist()
         out: list[tuple[Blob, ObjectDetection]] = []
         for blob in found:
             if blob.nrows * s.db > _MAX_BODY:
                 continue  # a dark frame or a covered lens, not a body
-            members = list(blob.labels)
-            nc, nm = int(cyan[members].sum()), int(magenta[members].sum())
+            nc, nm = sum(cyan[i] for i in blob.labels), sum(magenta[i] for i in blob.labels)
             kind: ObjectKind = "obstacle"
             if max(nc, nm) >= cfg.min_marker_samples:
                 kind = "robot_cyan" if nc >= nm else "robot_magenta"
-            j = self._row_at_col(labels, blob, blob.col0)
+            j = self._row_at_col(box, blob, blob.col0)
             distance = None
-            if self._field_below(f.bits, [j], blob.col0):
+            if self._field_below(f.bits, (j,), blob.col0):
                 distance = self._ground(s.radius(blob.col0) - 0.5 * s.dr)
             conf = 0.9 if kind != "obstacle" else 0.6
             if distance is None:
@@ -783,13 +800,17 @@ class VisionDetector:
                                               distance, self._blob_area(blob), conf)))
         return out
 
-    def _row_at_col(self, labels: np.ndarray, blob: Blob, col: int) -> int:
+    def _row_at_col(self, box: LabelBox, blob: Blob, col: int) -> int:
         """The middle one of the blob's rows that reach column ``col``."""
-        rows = blob.rows(self.sampler.rows)
-        at = labels[rows, col]
-        hit = at == blob.labels[0] if len(blob.labels) == 1 else np.isin(at, blob.labels)
-        idx = np.flatnonzero(hit)
-        return int(rows[idx[idx.size // 2]]) if idx.size else int(rows[rows.size // 2])
+        total = self.sampler.rows
+        r0, c = blob.row0 - box.y0, col - box.x0
+        if r0 + blob.nrows <= box.labels.shape[0]:
+            at = box.labels[r0:r0 + blob.nrows, c].tolist()
+        else:  # across the seam: the box then holds every row (y0 = 0)
+            at = box.labels[blob.rows(total) - box.y0, c].tolist()
+        want = blob.labels
+        idx = [i for i, v in enumerate(at) if v in want]
+        return (blob.row0 + (idx[len(idx) // 2] if idx else blob.nrows // 2)) % total
 
 
 # ---- calibration -------------------------------------------------------------------------------

@@ -43,9 +43,11 @@ __all__ = [
     "ColourTable",
     "ColourThresholds",
     "HsvBox",
+    "LabelBox",
     "PixelOrder",
     "PolarSampler",
     "blobs",
+    "blobs_in_box",
     "circular_runs",
 ]
 
@@ -197,12 +199,14 @@ class ColourTable:
     def classify(self, pixels: np.ndarray, order: PixelOrder = "rgb") -> np.ndarray:
         """Class bits (uint8, shape ``pixels.shape[:2]``) of an ``(H, W, 3)`` uint8 image."""
         code = cv2.COLOR_RGB2HSV_FULL if order == "rgb" else cv2.COLOR_BGR2HSV_FULL
-        # split first, then a one-channel LUT per channel: a fifth faster than the
-        # three-channel LUT of the interleaved image and a split of the result
-        h, s, v = cv2.split(cv2.cvtColor(pixels, code))
+        # each channel extracted, looked up and ANDed into one buffer in place: a fifth faster
+        # than a split (three new images) and two ANDs into new images, which in turn was a
+        # fifth faster than the three-channel LUT of the interleaved image and a split of it
+        hsv = cv2.cvtColor(pixels, code)
         lh, ls, lv = self._luts
-        out: np.ndarray = cv2.bitwise_and(cv2.bitwise_and(cv2.LUT(h, lh), cv2.LUT(s, ls)),
-                                          cv2.LUT(v, lv))
+        out: np.ndarray = cv2.LUT(cv2.extractChannel(hsv, 0), lh)
+        cv2.bitwise_and(out, cv2.LUT(cv2.extractChannel(hsv, 1), ls), out)
+        cv2.bitwise_and(out, cv2.LUT(cv2.extractChannel(hsv, 2), lv), out)
         return out
 
     def classify_colour(self, rgb: tuple[int, int, int]) -> set[ColourClass]:
@@ -320,26 +324,60 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
     """8-connected regions of a polar mask (nonzero = in), joined across the row seam, with at
     least ``min_area`` samples; at most ``max_count``, the largest first. Returns them and the
     label image (``cv2.connectedComponentsWithStats``'s)."""
+    found, box = blobs_in_box(mask, min_area, max_count)
+    labels = np.zeros(mask.shape, np.int32)
+    labels[box.y0:box.y0 + box.labels.shape[0], box.x0:box.x0 + box.labels.shape[1]] = box.labels
+    return found, labels
+
+
+@dataclass(frozen=True)
+class LabelBox:
+    """The label image of :func:`blobs_in_box`: ``labels`` covers the grid's rows
+    ``y0 .. y0 + labels.shape[0] - 1`` and columns ``x0 ..``; every label lies inside it (0
+    outside)."""
+
+    labels: np.ndarray
+    x0: int
+    y0: int
+
+    def at(self, row: int, col: int) -> int:
+        """The label of grid sample ``(row, col)``."""
+        r, c = row - self.y0, col - self.x0
+        h, w = self.labels.shape
+        return int(self.labels[r, c]) if 0 <= r < h and 0 <= c < w else 0
+
+    def window(self, grid: np.ndarray) -> np.ndarray:
+        """The part of a grid of the mask's shape that the box covers (a view)."""
+        h, w = self.labels.shape
+        return grid[self.y0:self.y0 + h, self.x0:self.x0 + w]
+
+
+def blobs_in_box(mask: np.ndarray, min_area: int = 1, max_count: int = 64
+                 ) -> tuple[list[Blob], LabelBox]:
+    """:func:`blobs`, with the label image of the mask's bounding box only (no grid-sized label
+    image is filled: the masks are sparse).
+
+    Labelled within the bounding box of the mask, widened to even rows and columns: the
+    labelling costs per sample of the box (a ball: 150 us of the whole grid, a few us of its
+    box); BBDT works on 2 x 2 blocks, and a box at even coordinates gives the same blocks, so
+    the same labels in the same order, as the grid. The statistics are read into Python lists
+    once and the seam join, the areas and the blobs computed over them: a region is a handful
+    of labels, where numpy's per-call overhead cost more than the work.
+    """
     m = mask if mask.dtype == np.uint8 else mask.astype(np.uint8)
-    rows, cols = m.shape
-    # Labelled within the bounding box of the mask, widened to even rows and columns: the
-    # masks are sparse and the labelling costs per sample of the box (a ball: 150 us of the
-    # whole grid, a few us of its box); BBDT works on 2 x 2 blocks, and a box at even
-    # coordinates gives the same blocks, so the same labels in the same order, as the grid.
+    rows = m.shape[0]
     bx, by, bw, bh = cv2.boundingRect(m)
     if bw == 0:  # nothing in the mask
-        return [], np.zeros(m.shape, np.int32)
+        return [], LabelBox(np.zeros((0, 0), np.int32), 0, 0)
     x0, y0 = bx - bx % 2, by - by % 2
     box = m[y0:by + bh, x0:bx + bw]
     # BBDT (Grana): with statistics several times faster here than OpenCV's default, Spaghetti
     n, sub, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
         box, 8, cv2.CV_32S, cv2.CCL_BBDT)
-    labels = np.zeros(m.shape, np.int32)
-    labels[y0:by + bh, x0:bx + bw] = sub
+    out: list[Blob] = []
     if n <= 1:
-        return [], labels
-    stats[:, cv2.CC_STAT_LEFT] += x0
-    stats[:, cv2.CC_STAT_TOP] += y0
+        return out, LabelBox(sub, x0, y0)
+    st = stats.tolist()  # [left, top, width, height, area] of each label, in the box
     root = list(range(n))  # union-find over the labels, in Python ints (numpy scalars: slow)
 
     def find(i: int) -> int:
@@ -348,52 +386,40 @@ def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
             i = root[i]
         return i
 
-    top, bottom = labels[0].tolist(), labels[rows - 1].tolist()
     seam = False
-    for k in np.flatnonzero(labels[0]).tolist():
-        here = top[k]
-        lo, hi = max(0, k - 1), min(cols, k + 2)
-        for other in bottom[lo:hi]:
-            if other:
-                a, b = find(here), find(other)
-                if a != b:
-                    root[max(a, b)] = min(a, b)
-                seam = True
-    if seam:
-        for i in range(1, n):
-            root[i] = find(i)
-    groups = np.array(root)
-    x, y = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
-    w, h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
-    area = stats[:, cv2.CC_STAT_AREA]
-    group_area = np.bincount(groups[1:], weights=area[1:], minlength=n)
-    candidates = np.flatnonzero(group_area >= max(1, min_area))
-    candidates = candidates[candidates > 0]
-    if candidates.size > max_count:
-        keep = np.argsort(-group_area[candidates], kind="stable")[:max_count]
-        candidates = candidates[keep]
-    else:
-        candidates = candidates[np.argsort(-group_area[candidates], kind="stable")]
-    out: list[Blob] = []
-    for g in candidates.tolist():
-        # without a seam join every label is its own group
-        members = np.flatnonzero(groups == g) if seam else np.array([g])
-        members = members[members > 0]
-        col0 = int(x[members].min())
-        col1 = int((x[members] + w[members] - 1).max())
-        if members.size == 1:
-            i = int(members[0])
-            row0, nrows = int(y[i]), int(h[i])
+    if y0 == 0 and by + bh == rows:  # the box holds both the first and the last row
+        top, bottom = sub[0].tolist(), sub[-1].tolist()
+        for k, here in enumerate(top):
+            if not here:
+                continue
+            for other in bottom[max(0, k - 1):k + 2]:
+                if other:
+                    a, b = find(here), find(other)
+                    if a != b:
+                        root[max(a, b)] = min(a, b)
+                    seam = True
+    members: dict[int, list[int]] = {}
+    area = [0] * n
+    for i in range(1, n):
+        g = find(i) if seam else i
+        members.setdefault(g, []).append(i)
+        area[g] += st[i][4]
+    # the largest first, ties in label order (a stable sort of the labels)
+    candidates = sorted((g for g in members if area[g] >= max(1, min_area)),
+                        key=lambda g: -area[g])[:max_count]
+    for g in candidates:
+        parts = members[g]
+        col0 = min(st[i][0] for i in parts) + x0
+        col1 = max(st[i][0] + st[i][2] for i in parts) - 1 + x0
+        if len(parts) == 1:
+            row0, nrows = st[g][1] + y0, st[g][3]
+        elif any(st[i][3] >= rows for i in parts):
+            row0, nrows = 0, rows
         else:
-            # parts touching the last row start the run, parts touching row 0 end it
-            ends = y[members] + h[members]
-            lower = members[ends >= rows]
-            upper = members[y[members] == 0]
-            if (h[members] >= rows).any():
-                row0, nrows = 0, rows
-            else:
-                row0 = int(y[lower].min())
-                nrows = min(rows, rows - row0 + int((y[upper] + h[upper]).max()))
-        out.append(Blob(row0, nrows, col0, col1, int(group_area[g]),
-                        tuple(int(i) for i in members)))
-    return out, labels
+            # parts touching the last row start the run, parts touching row 0 end it (the
+            # box starts at row 0 here, so box rows are grid rows)
+            row0 = min(st[i][1] for i in parts if st[i][1] + st[i][3] >= rows)
+            end = max(st[i][1] + st[i][3] for i in parts if st[i][1] == 0)
+            nrows = min(rows, rows - row0 + end)
+        out.append(Blob(row0, nrows, col0, col1, area[g], tuple(parts)))
+    return out, LabelBox(sub, x0, y0)
