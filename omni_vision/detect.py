@@ -56,7 +56,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from itertools import accumulate, pairwise
 from typing import Literal
 
 import cv2
@@ -319,6 +318,16 @@ class VisionConfig:
             object.__setattr__(self, name, float(x))
 
 
+def _ring_rows(grid: np.ndarray, first: int, n: int) -> np.ndarray:
+    """Rows ``first .. first + n - 1`` of a grid, modulo its rows, to read: a view (a slice,
+    no copy) when they do not wrap, else a copy."""
+    total = grid.shape[0]
+    if first >= 0 and first + n <= total:
+        return grid[first:first + n]
+    out: np.ndarray = grid[(first + np.arange(n)) % total]
+    return out
+
+
 def _median(values: list[int]) -> float:
     """``np.median`` of a few integers (exact: the mean of two integers below 2^52), without
     numpy's overhead for a handful of values."""
@@ -371,10 +380,10 @@ class VisionDetector:
         flags = self._flags(frame)
         bodies = self._bodies(frame)
         balls = self._balls(frame)
-        intervals = [self._interval_bearings(b.row0, b.nrows) for b, _ in bodies]
+        spans = [self._span(*self._interval_bearings(b.row0, b.nrows)) for b, _ in bodies]
         goals = []
         for name in GOALS:
-            g = self._goal(frame, name, intervals)
+            g = self._goal(frame, name, spans)
             if g is not None:
                 goals.append(g)
         named = self._name_flags(flags, goals)
@@ -441,12 +450,17 @@ class VisionDetector:
                 for j, k in zip(rows, cols, strict=True)]
 
     @staticmethod
-    def _overlap(a0: float, a1: float, b0: float, b1: float, margin: float) -> bool:
-        """Whether the bearing intervals [a0, a1] and [b0, b1] (counter-clockwise from the
-        first end) overlap or lie within ``margin`` of each other."""
-        ha = 0.5 * (wrap_angle(a1 - a0) % (2.0 * math.pi))
-        hb = 0.5 * (wrap_angle(b1 - b0) % (2.0 * math.pi))
-        return abs(wrap_angle((a0 + ha) - (b0 + hb))) <= ha + hb + margin
+    def _span(b0: float, b1: float) -> tuple[float, float]:
+        """The middle and the half width of the bearing interval [b0, b1] (counter-clockwise
+        from ``b0``), rad."""
+        half = 0.5 * (wrap_angle(b1 - b0) % (2.0 * math.pi))
+        return b0 + half, half
+
+    @staticmethod
+    def _near(bearing: float, span: tuple[float, float], margin: float) -> bool:
+        """Whether a bearing lies in a :meth:`_span` or within ``margin`` of it."""
+        middle, half = span
+        return abs(wrap_angle(bearing - middle)) <= half + margin
 
     def _interval_bearings(self, row0: int, nrows: int) -> tuple[float, float]:
         s = self.sampler
@@ -471,16 +485,21 @@ class VisionDetector:
             while hi < 2 and anyc[(start + length + hi) % nb] \
                     and not both[(start + length + hi) % nb]:
                 hi += 1
-            first = start - lo
-            rows = (first + np.arange(length + lo + hi)) % nb
+            first, n = start - lo, length + lo + hi
+            if first >= 0 and first + n <= nb:  # a slice (a view) where the rows do not wrap
+                rows: slice | np.ndarray = slice(first, first + n)
+            else:
+                rows = (first + np.arange(n)) % nb
             f.flag_rows[rows] = True
             y, b = f.yellow[rows], f.blue[rows]
             union = y | b
-            weights = union.sum(axis=1).tolist()  # samples per row (ints: sums below exact)
+            counts = union.sum(axis=1)
+            weights = counts.tolist()  # samples per row (ints: the sums below are exact)
             total = sum(weights)
             if total < 3:
                 continue
-            end, bands = self._bands(y, b, weights)
+            # the rows the flag fills (the partial rows at its sides left out)
+            end, bands = self._bands(y, b, counts >= 0.8 * max(weights))
             # the base: the first flag sample of each core row (both colours present)
             firsts = union[lo:lo + length].argmax(axis=1).tolist()
             core_rows = [(start + i) % nb for i in range(length)]
@@ -504,24 +523,22 @@ class VisionDetector:
         return out
 
     @staticmethod
-    def _bands(y: np.ndarray, b: np.ndarray, weights: list[int]
+    def _bands(y: np.ndarray, b: np.ndarray, dense: np.ndarray
                ) -> tuple[str | None, tuple[str, ...]]:
         """The end and the band colours (bottom to top) of a flag's rows: a majority vote per
-        column over the rows the flag fills (the partial rows at its sides are left out), then
-        runs of one column dropped while more than three bands remain (the pixel grid makes the
-        band boundaries ragged). The runs of the vote (columns without a majority skipped) are
-        found at once, where the changes of sign of the votes lie."""
-        top = 0.8 * max(weights)
-        dense = [i for i, w in enumerate(weights) if w >= top]
+        column over the ``dense`` rows (those the flag fills), then runs of one column dropped
+        while more than three bands remain (the pixel grid makes the band boundaries
+        ragged)."""
         vote = y[dense].sum(axis=0) - b[dense].sum(axis=0)  # > 0: yellow, < 0: blue
-        yellow = vote[vote != 0] > 0
         runs: list[list[int]] = []  # [label, columns]
-        if yellow.size:
-            cuts = [0, *(np.flatnonzero(yellow[1:] != yellow[:-1]) + 1).tolist(), yellow.size]
-            label = 1 if yellow[0] else 2
-            for a, z in pairwise(cuts):
-                runs.append([label, z - a])
-                label = 3 - label  # the runs alternate
+        for v in vote.tolist():
+            if not v:
+                continue
+            label = 1 if v > 0 else 2
+            if runs and runs[-1][0] == label:
+                runs[-1][1] += 1
+            else:
+                runs.append([label, 1])
         while len(runs) > 3:
             thin = [i for i, r in enumerate(runs) if r[1] == 1]
             if not thin:
@@ -565,8 +582,8 @@ class VisionDetector:
     # ---- goals -------------------------------------------------------------------------------
     def _goal(self, f: _Frame, name: str, bodies: Sequence[tuple[float, float]]
               ) -> GoalDetection | None:
-        """The goal ``name`` (module doc); ``bodies`` are the bearing intervals of the robots
-        and dark obstacles."""
+        """The goal ``name`` (module doc); ``bodies`` are the :meth:`_span` of each robot and
+        dark obstacle."""
         cfg, s, nb = self.config, self.sampler, self.sampler.rows
         mask = f.yellow if name == "yellow" else f.blue
         counts = f.n_yellow if name == "yellow" else f.n_blue
@@ -574,9 +591,8 @@ class VisionDetector:
         runs = circular_runs(ok)
         if not runs:
             return None
-        pre = [0, *accumulate(counts.tolist())]  # goal samples of the rows before each row
-        areas = [pre[min(st + ln, nb)] - pre[st] + pre[max(0, st + ln - nb)] for st, ln in runs]
-        seed = areas.index(max(areas))
+        areas = [int(_ring_rows(counts, st, ln).sum()) for st, ln in runs]
+        seed = areas.index(max(areas))  # the first largest, as np.argmax
         if areas[seed] < cfg.min_goal_area:
             return None
         reasons: list[str] = []
@@ -604,8 +620,7 @@ class VisionDetector:
                 grown = True
         if length * s.db > math.radians(200.0) or length < 2:
             return None
-        rows = (start + np.arange(length)) % nb
-        sub = mask[rows]
+        sub = _ring_rows(mask, start, length)
         # sub-row edges: the area the goal colour covers across each boundary
         a = 2 if length >= 5 else (length - 1) // 2
         left_pos = (start + length - 1 - a) + self._edge_area(
@@ -632,20 +647,19 @@ class VisionDetector:
         # is lower than the mirror's focus, so it can hide only the lower part of a goal; one
         # standing inside the interval, clear of both edges, leaves the posts measurable (the
         # centre comes from the posts), so only a robot at an edge makes the goal untrusted.
-        for b0, b1 in bodies:
-            if any(self._overlap(e, e, b0, b1, cfg.occlusion_margin)
-                   for e in (left_edge, right_edge)):
+        for span in bodies:
+            if self._near(left_edge, span, cfg.occlusion_margin) \
+                    or self._near(right_edge, span, cfg.occlusion_margin):
                 reasons.append("robot")
                 break
-        near = (start - 1 + np.arange(length + 2)) % nb
-        if f.flag_rows[near].any():
+        if _ring_rows(f.flag_rows, start - 1, length + 2).any():
             reasons.append("flag")
         # the top profile: a jump inside the interval means something hides the goal's top
         if length > 6:
             inner = sub[2:-2]
             has = inner.any(axis=1)
             tops = (s.cols - 1 - inner[:, ::-1].argmax(axis=1))[has]
-            if tops.size > 1 and np.abs(np.diff(tops)).max() > cfg.top_jump / s.dr:
+            if tops.size > 1 and np.abs(tops[1:] - tops[:-1]).max() > cfg.top_jump / s.dr:
                 reasons.append("top")
         occluded = bool(reasons)
         # centre: the midpoint of the posts at their distances

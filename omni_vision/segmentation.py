@@ -282,20 +282,31 @@ class PolarSampler:
 
 def circular_runs(flags: np.ndarray) -> list[tuple[int, int]]:
     """Runs of True in a circular boolean array: ``(start, length)``, a run may wrap past the
-    end (``start + length > len``); the whole array True is one run ``(0, len)``."""
+    end (``start + length > len``); the whole array True is one run ``(0, len)``. In the order
+    of their starts, except that the run holding element 0 comes last (it is the wrapping run,
+    or the one a walk from the first False reaches last).
+
+    The runs of the linear array are read from where its value changes (one numpy pass), the
+    run at the start moved to the end and joined there with a run reaching the end."""
     a = np.asarray(flags, dtype=bool)
     n = a.size
     if n == 0:
         return []
-    first_false = int(np.argmin(a))
-    if a[first_false]:
-        return [(0, n)]  # no False: all True
-    # rotated to start at a False, the changes alternate: a run's start, its end, ...
-    r = np.concatenate((a[first_false:], a[:first_false]))
-    d = (np.flatnonzero(r[1:] != r[:-1]) + 1).tolist()
-    if len(d) % 2:
-        d.append(n)  # the last run reaches the end of the rotated array
-    return [((s + first_false) % n, e - s) for s, e in zip(d[0::2], d[1::2], strict=True)]
+    cuts = (np.flatnonzero(a[1:] != a[:-1]) + 1).tolist()
+    head = bool(a[0])
+    if not cuts:
+        return [(0, n)] if head else []
+    bounds = [0, *cuts, n]  # segment i is [bounds[i], bounds[i + 1]), True when i % 2 != head
+    runs = [(bounds[i], bounds[i + 1] - bounds[i])
+            for i in range(0 if head else 1, len(bounds) - 1, 2)]
+    if head:
+        s0, n0 = runs.pop(0)
+        if len(bounds) % 2 == 0:  # an even count of segments: the last one is True too
+            s1, n1 = runs.pop()
+            runs.append((s1, n1 + n0))
+        else:
+            runs.append((s0, n0))
+    return runs
 
 
 @dataclass(frozen=True)
