@@ -123,25 +123,39 @@ def _distance(d: float | None) -> tuple[float, bool]:
 
 
 def observations_msg(det: Detections) -> VisionObservations:
-    """The message of one image's detections (header left to the caller)."""
+    """The message of one image's detections (header left to the caller).
+
+    Each message is made with no arguments and its fields set one by one: the node's publisher
+    gave the classes ``omni_runtime.fast_init``'s constructor, which only the no-argument call
+    takes (with keywords rosidl's own runs: 46 -> 20 us a frame of 12 observations)."""
     out = VisionObservations()
     for g in det.goals:
-        d, has = _distance(g.distance)
-        out.goals.append(GoalObservation(
-            goal=_GOALS[g.goal], left_bearing=_bearing(g.left_bearing),
-            right_bearing=_bearing(g.right_bearing), centre_bearing=_bearing(g.centre_bearing),
-            distance=d, has_distance=has, occluded=g.occluded, confidence=float(g.confidence)))
+        gm = GoalObservation()
+        gm.goal = _GOALS[g.goal]
+        gm.left_bearing = _bearing(g.left_bearing)
+        gm.right_bearing = _bearing(g.right_bearing)
+        gm.centre_bearing = _bearing(g.centre_bearing)
+        gm.distance, gm.has_distance = _distance(g.distance)
+        gm.occluded = g.occluded
+        gm.confidence = float(g.confidence)
+        out.goals.append(gm)
     for f in det.flags:
-        d, has = _distance(f.distance)
-        out.flags.append(FlagObservation(
-            flag=_FLAGS.get(f.name or "", FlagObservation.UNKNOWN),
-            end=_ENDS.get(f.end or "", FlagObservation.END_UNKNOWN), bearing=_bearing(f.bearing),
-            distance=d, has_distance=has, size=float(f.size), confidence=float(f.confidence)))
+        fm = FlagObservation()
+        fm.flag = _FLAGS.get(f.name or "", FlagObservation.UNKNOWN)
+        fm.end = _ENDS.get(f.end or "", FlagObservation.END_UNKNOWN)
+        fm.bearing = _bearing(f.bearing)
+        fm.distance, fm.has_distance = _distance(f.distance)
+        fm.size = float(f.size)
+        fm.confidence = float(f.confidence)
+        out.flags.append(fm)
     for o in det.objects:
-        d, has = _distance(o.distance)
-        out.objects.append(ObjectObservation(
-            kind=_KINDS[o.kind], bearing=_bearing(o.bearing), distance=d, has_distance=has,
-            size=float(o.size), confidence=float(o.confidence)))
+        om = ObjectObservation()
+        om.kind = _KINDS[o.kind]
+        om.bearing = _bearing(o.bearing)
+        om.distance, om.has_distance = _distance(o.distance)
+        om.size = float(o.size)
+        om.confidence = float(o.confidence)
+        out.objects.append(om)
     return out
 
 

@@ -30,6 +30,7 @@ from omni_vision.segmentation import (
     PixelOrder,
     PolarSampler,
     blobs,
+    blobs_in_box,
     circular_runs,
 )
 from sim_bridge.camera import OmniCameraRenderer, Palette, RobotDisc
@@ -188,6 +189,54 @@ def test_blobs_label_in_the_bounding_box_as_on_the_whole_grid() -> None:
         _, whole = cv2.connectedComponentsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
         assert (labels == whole).all()
 
+
+
+def _runs_by_walking(flags: np.ndarray) -> list[tuple[int, int]]:
+    """circular_runs by its definition: walk the ring from the first False, element by
+    element (the runs in the order the walk meets them)."""
+    n = flags.size
+    if n == 0 or not flags.any():
+        return []
+    if flags.all():
+        return [(0, n)]
+    first_false = int(np.flatnonzero(~flags)[0])
+    runs: list[tuple[int, int]] = []
+    for step in range(1, n + 1):
+        i = (first_false + step) % n
+        if flags[i] and not flags[i - 1]:
+            runs.append((i, 1))
+        elif flags[i]:
+            runs[-1] = (runs[-1][0], runs[-1][1] + 1)
+    return runs
+
+
+def test_circular_runs_match_a_walk_round_the_ring() -> None:
+    """The runs read from the changes of the linear array (the run at the start moved to the
+    end, joined with one reaching the end) are those of a walk from the first False."""
+    rng = np.random.default_rng(5)
+    for n in [*range(13)] * 40 + [720] * 40:
+        for p in (0.1, 0.5, 0.9):
+            flags = rng.random(n) < p
+            assert circular_runs(flags) == _runs_by_walking(flags), flags.astype(int)
+
+
+def test_blobs_in_box_are_blobs_and_its_box_holds_their_labels() -> None:
+    """blobs_in_box gives blobs' regions, and its LabelBox reads the labels of the grid-sized
+    image blobs returns (at() of every sample, window() of a grid), seam joins included."""
+    rng = np.random.default_rng(8)
+    for _ in range(200):
+        r, c = int(rng.integers(4, 40)), int(rng.integers(4, 30))
+        mask = (rng.random((r, c)) < 0.05).astype(np.uint8)
+        mask[0, int(rng.integers(0, c))] = mask[r - 1, int(rng.integers(0, c))] = 1  # seam
+        found, labels = blobs(mask, 1, 8)
+        in_box, box = blobs_in_box(mask, 1, 8)
+        assert in_box == found
+        assert all(box.at(i, j) == labels[i, j] for i in range(r) for j in range(c))
+        window = box.window(labels)
+        assert window.shape == box.labels.shape and (window == box.labels).all()
+        assert int((labels != 0).sum()) == int((box.labels != 0).sum())  # none outside the box
+    empty, box = blobs_in_box(np.zeros((6, 6), np.uint8))
+    assert empty == [] and box.at(2, 2) == 0
 
 # ---- goals and ball at 20 poses: the MUST SHOW -------------------------------------------------
 POSES: list[Pose] = [

@@ -15,11 +15,18 @@ from sensor_msgs.msg import Image
 
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime import qos
+from omni_runtime.fast_init import speed_up
 from omni_runtime.field import FieldGeometry
 from omni_runtime.node import sec_to_stamp
 from omni_runtime.params import ParameterError
 from omni_runtime.testing import RosHarness
-from omni_vision.detect import Detections, FlagDetection, GoalDetection, ObjectDetection
+from omni_vision.detect import (
+    Detections,
+    FlagDetection,
+    GoalDetection,
+    ObjectDetection,
+    VisionDetector,
+)
 from omni_vision.mirror import MirrorModel
 from omni_vision.node import VisionNode, observations_msg
 from sim_bridge.camera import OmniCameraRenderer, RobotDisc
@@ -168,6 +175,54 @@ def test_detections_to_message() -> None:
     assert [o.kind for o in msg.objects] == [ObjectObservation.BALL, ObjectObservation.OBSTACLE]
     assert msg.objects[0].distance == 2.0 and not msg.objects[1].has_distance
 
+
+
+def _message_with_keywords(det: Detections) -> VisionObservations:
+    """The message of detections built with rosidl's keyword constructors (the reference for
+    observations_msg, which sets the fields of argument-less messages)."""
+    goals = {"yellow": GoalObservation.YELLOW, "blue": GoalObservation.BLUE}
+    kinds = {"ball": ObjectObservation.BALL, "robot_cyan": ObjectObservation.ROBOT_CYAN,
+             "robot_magenta": ObjectObservation.ROBOT_MAGENTA,
+             "obstacle": ObjectObservation.OBSTACLE}
+    out = VisionObservations()
+    for g in det.goals:
+        out.goals.append(GoalObservation(
+            goal=goals[g.goal], left_bearing=g.left_bearing, right_bearing=g.right_bearing,
+            centre_bearing=g.centre_bearing, distance=g.distance or 0.0,
+            has_distance=g.distance is not None, occluded=g.occluded, confidence=g.confidence))
+    for f in det.flags:
+        out.flags.append(FlagObservation(
+            flag=getattr(FlagObservation, f.name or "UNKNOWN"),
+            end={"blue": FlagObservation.END_BLUE, "yellow": FlagObservation.END_YELLOW}.get(
+                f.end or "", FlagObservation.END_UNKNOWN), bearing=f.bearing,
+            distance=f.distance or 0.0, has_distance=f.distance is not None, size=f.size,
+            confidence=f.confidence))
+    for o in det.objects:
+        out.objects.append(ObjectObservation(
+            kind=kinds[o.kind], bearing=o.bearing, distance=o.distance or 0.0,
+            has_distance=o.distance is not None, size=o.size, confidence=o.confidence))
+    return out
+
+
+def test_the_message_of_rendered_scenes_is_the_keyword_built_one() -> None:
+    """observations_msg sets each field of argument-less messages (the fast constructor of
+    omni_runtime.fast_init, as the node's publisher installs it): every field equals the
+    message built with keywords, goals, flags and objects, on scenes with all of them."""
+    speed_up(VisionObservations)
+    detector = VisionDetector(MirrorModel())
+    renderer = OmniCameraRenderer(F, MirrorModel(), noise_std=3.0, seed=4)
+    kinds: set[str] = set()
+    for k in range(12):
+        pose = (-3.0 + 0.5 * k, 1.5 - 0.3 * k, 0.5 * k)
+        others = [RobotDisc(pose[0] + 1.2, pose[1] - 0.4, team="cyan"),
+                  RobotDisc(pose[0] - 0.8, pose[1] + 1.0, team="magenta")]
+        det = detector.detect(renderer.render(pose, others, (pose[0] + 1.0, pose[1] + 0.6,
+                                                              F.ball_radius)))
+        kinds |= {o.kind for o in det.objects}
+        kinds |= {name for name, seen in (("goal", det.goals), ("flag", det.flags)) if seen}
+        msg = observations_msg(det)
+        assert msg == _message_with_keywords(det), det
+    assert {"ball", "robot_cyan", "robot_magenta", "goal", "flag"} <= kinds, kinds
 
 def test_image_topic_parameter_and_run_time_changes(ros: RosHarness) -> None:
     node, pub, inbox = _setup(ros, topic="camera/omni", image_topic="camera/omni")
