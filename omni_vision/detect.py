@@ -97,6 +97,9 @@ OBJECT_KINDS: tuple[ObjectKind, ...] = ("ball", "robot_cyan", "robot_magenta", "
 
 _FIELD = ColourClass.CARPET.bit | ColourClass.LINE.bit
 _BODY = ColourClass.DARK.bit | ColourClass.CYAN.bit | ColourClass.MAGENTA.bit
+_YELLOW, _BLUE, _BALL, _CYAN, _MAGENTA = (ColourClass[c].bit for c in (
+    "YELLOW", "BLUE", "BALL", "CYAN", "MAGENTA"))
+"""Class bits as plain ints (an enum member's ``bit`` costs an attribute look-up and a call)."""
 _MAX_BODY = math.radians(150.0)
 """Widest bearing interval of a robot or obstacle (one touching the robot spans 60 deg)."""
 _BAND_NAMES = {1: "yellow", 2: "blue"}
@@ -373,8 +376,8 @@ class VisionDetector:
         # of the sampled pixel, and the image has fewer pixels (57600) than the grid samples
         # (70560) and one channel to sample instead of three (0.48 -> 0.31 ms a frame)
         bits = self.sampler.unwarp(self.table.classify(image, order))
-        yellow = np.bitwise_and(bits, ColourClass.YELLOW.bit) != 0
-        blue = np.bitwise_and(bits, ColourClass.BLUE.bit) != 0
+        yellow = np.bitwise_and(bits, _YELLOW) != 0
+        blue = np.bitwise_and(bits, _BLUE) != 0
         frame = _Frame(bits, yellow, blue, self._row_counts(yellow), self._row_counts(blue),
                        np.zeros(self.sampler.rows, bool))
         flags = self._flags(frame)
@@ -422,8 +425,10 @@ class VisionDetector:
         return d if math.isfinite(d) and d > 0.0 else None
 
     def _area(self, mask_rows: np.ndarray) -> float:
-        """Image area (px) of the True samples of rows of the grid."""
-        return float(np.count_nonzero(mask_rows, axis=0) @ self._sample_area)
+        """Image area (px) of the True samples of rows of the grid (the column counts as
+        ``sum``, np.count_nonzero's value and type: count_nonzero along an axis converts and
+        sums in Python)."""
+        return float(mask_rows.sum(axis=0) @ self._sample_area)
 
     def _blob_area(self, blob: Blob) -> float:
         mid = 0.5 * (blob.col0 + blob.col1)
@@ -476,14 +481,18 @@ class VisionDetector:
         out: list[FlagDetection] = []
         if not runs:
             return out
-        both, anyc = both_rows.tolist(), ((f.n_yellow + f.n_blue) > 0).tolist()
+        ny, nbl = f.n_yellow.item, f.n_blue.item
+
+        def one_colour(i: int) -> bool:
+            """Row ``i`` (modulo the rows) holds one goal colour, not both: a flag's side."""
+            return (ny(i % nb) > 0) != (nbl(i % nb) > 0)
+
         for start, length in runs:
             lo = 0
-            while lo < 2 and anyc[(start - 1 - lo) % nb] and not both[(start - 1 - lo) % nb]:
+            while lo < 2 and one_colour(start - 1 - lo):
                 lo += 1
             hi = 0
-            while hi < 2 and anyc[(start + length + hi) % nb] \
-                    and not both[(start + length + hi) % nb]:
+            while hi < 2 and one_colour(start + length + hi):
                 hi += 1
             first, n = start - lo, length + lo + hi
             if first >= 0 and first + n <= nb:  # a slice (a view) where the rows do not wrap
@@ -735,7 +744,7 @@ class VisionDetector:
                 reasons.append("edge")
             if d is not None:
                 return d + cfg.field.post_radius, reasons
-        elif k >= 1 and not (f.bits.item(j, k - 1) & ColourClass.BALL.bit):
+        elif k >= 1 and not (f.bits.item(j, k - 1) & _BALL):
             reasons.append("foot")
         # the top: the goal's known height
         kt = max(lasts)
@@ -753,7 +762,7 @@ class VisionDetector:
         cfg, s = self.config, self.sampler
         if cfg.max_balls == 0:
             return []
-        found, box = blobs_in_box(np.bitwise_and(f.bits, ColourClass.BALL.bit),
+        found, box = blobs_in_box(np.bitwise_and(f.bits, _BALL),
                                   cfg.min_ball_area, cfg.max_regions)
         R, h = cfg.field.ball_radius, self.mirror.focus_height
         out: list[tuple[Blob, ObjectDetection]] = []
@@ -791,9 +800,8 @@ class VisionDetector:
         n = max(max(b.labels) for b in found) + 1  # labels.max() of the blobs, not the grid
         # marker samples per label; the markers are body classes, so all lie in the box
         window = box.window(f.bits)
-        cyan = np.bincount(box.labels[np.bitwise_and(window, ColourClass.CYAN.bit) != 0],
-                           minlength=n).tolist()
-        magenta = np.bincount(box.labels[np.bitwise_and(window, ColourClass.MAGENTA.bit) != 0],
+        cyan = np.bincount(box.labels[np.bitwise_and(window, _CYAN) != 0], minlength=n).tolist()
+        magenta = np.bincount(box.labels[np.bitwise_and(window, _MAGENTA) != 0],
                               minlength=n).tolist()
         out: list[tuple[Blob, ObjectDetection]] = []
         for blob in found:
