@@ -1,8 +1,10 @@
 """Speed of omni-vision (omni_vision.detect.VisionDetector) on one core at the default image size
-(240 x 240): frames per second (target >= 300), with the accuracy of the goal posts and the ball
-on the same frames. Prints figures, asserts nothing.
+(240 x 240): frames per second (target >= 300) and CPU ms per frame (the best of ``--repeats``
+passes over the frames: the machine's speed varies, the best pass is the least disturbed one),
+with the accuracy of the goal posts and the ball on the same frames. Prints figures, asserts
+nothing.
 
-    python bench/bench_vision.py [--frames 300] [--json]
+    python bench/bench_vision.py [--frames 300] [--repeats 3] [--json]
 
 The frames are rendered first (not timed) by sim_bridge.camera: a match scene, the camera robot
 and seven others moving over the field, the ball rolling, pixel noise of 3 grey levels. OpenCV
@@ -79,7 +81,7 @@ def _accuracy(detector: VisionDetector, frames: list[tuple[np.ndarray, Pose,
             "goals_occluded": float(occluded), "balls_seen": float(len(balls))}
 
 
-def measure(n: int, seed: int = 1) -> dict[str, float]:
+def measure(n: int, seed: int = 1, repeats: int = 1) -> dict[str, float]:
     cv2.setNumThreads(1)
     mirror = MirrorModel()
     t0 = time.perf_counter()
@@ -88,17 +90,23 @@ def measure(n: int, seed: int = 1) -> dict[str, float]:
     frames = _frames(n, seed)
     for img, _, _ in frames[:20]:  # warm-up
         detector.detect(img)
-    per = []
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    for img, _, _ in frames:
-        t = time.perf_counter()
-        detector.detect(img)
-        per.append(time.perf_counter() - t)
-    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    per: list[float] = []
+    wall = cpu = math.inf
+    for _ in range(max(1, repeats)):
+        pass_times = []
+        cpu0, wall0 = time.process_time(), time.perf_counter()
+        for img, _, _ in frames:
+            t = time.perf_counter()
+            detector.detect(img)
+            pass_times.append(time.perf_counter() - t)
+        pass_wall, pass_cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        if pass_cpu < cpu:
+            wall, cpu, per = pass_wall, pass_cpu, pass_times
     ms = np.array(per) * 1e3
     figures = {"width": float(mirror.width), "height": float(mirror.height), "frames": float(n),
                "setup_ms": setup_ms, "ms_median": float(np.median(ms)),
-               "ms_p95": float(np.percentile(ms, 95)), "fps_wall": n / wall, "fps_cpu": n / cpu}
+               "ms_p95": float(np.percentile(ms, 95)), "fps_wall": n / wall, "fps_cpu": n / cpu,
+               "cpu_ms_per_frame": cpu / n * 1e3, "repeats": float(max(1, repeats))}
     figures.update(_accuracy(detector, frames))
     return figures
 
@@ -106,15 +114,17 @@ def measure(n: int, seed: int = 1) -> dict[str, float]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--frames", type=int, default=300, help="frames to process")
+    parser.add_argument("--repeats", type=int, default=3, help="timed passes, the best kept")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    f = measure(max(1, args.frames))
+    f = measure(max(1, args.frames), repeats=args.repeats)
     if args.json:
         print(json.dumps(f))
         return 0
     print(f"omni-vision, {f['width']:.0f} x {f['height']:.0f} px, {f['frames']:.0f} match frames "
           f"(7 robots, ball, noise 3), one core (set-up {f['setup_ms']:.0f} ms)")
-    print(f"  {f['fps_cpu']:.0f} frames/s of CPU time, {f['fps_wall']:.0f} frames/s wall "
+    print(f"  {f['cpu_ms_per_frame']:.3f} CPU ms/frame (best of {f['repeats']:.0f} passes): "
+          f"{f['fps_cpu']:.0f} frames/s of CPU time, {f['fps_wall']:.0f} frames/s wall "
           f"(target >= 300); {f['ms_median']:.2f} ms/frame median, {f['ms_p95']:.2f} p95")
     print(f"  goal posts (not occluded): {f['post_err_mean_deg']:.2f} deg mean error, "
           f"{f['post_err_max_deg']:.2f} max; {f['goals_occluded']:.0f} goals marked occluded")

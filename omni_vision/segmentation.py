@@ -5,10 +5,10 @@ them. Here every colour class is a box in HSV (hue in degrees, saturation and va
 a hue box with ``lo > hi`` wraps through red), because a box in HSV follows the colour under a
 change of brightness better than one in RGB, and because boxes are *separable*: a pixel lies in a
 box when each of its three channels lies in that channel's interval. So the whole colour table is
-three 256-entry look-up tables of class bits, and classifying an image is one ``cvtColor``, a
-split, one ``cv2.LUT`` per channel and two ``bitwise_and`` (:class:`ColourTable`; bit ``c`` of the
-result is set when the pixel lies in the box of :class:`ColourClass` ``c``; overlapping boxes set
-several bits).
+three 256-entry look-up tables of class bits, and classifying an image is one ``cvtColor`` and,
+per channel, an ``extractChannel`` and a ``cv2.LUT`` ANDed into the result (:class:`ColourTable`;
+bit ``c`` of the result is set when the pixel lies in the box of :class:`ColourClass` ``c``;
+overlapping boxes set several bits).
 
 Why the polar domain (:class:`PolarSampler`): angles are what the mirror preserves (5.1.2), so
 the image is unwarped once per frame with a precomputed ``cv2.remap`` (nearest neighbour: no
