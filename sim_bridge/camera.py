@@ -139,10 +139,6 @@ class RobotDisc:
             raise ValueError(f"RobotDisc.team = {self.team!r}: 'cyan' or 'magenta' is needed")
 
 
-def _rgb(c: RGB) -> np.ndarray:
-    return np.array(c, dtype=np.uint8)
-
-
 def _finite_tuple(name: str, value: Sequence[float], n: int) -> tuple[float, ...]:
     try:
         out = tuple(float(v) for v in value)
@@ -206,7 +202,6 @@ class OmniCameraRenderer:
         self._tan = np.tan(self._elev)
         self._nground = int(np.count_nonzero(self._elev < 0.0))
         bearings = -math.pi + np.arange(self._nb) * self._db
-        self._all_rows = np.arange(self._nb)
         self._cb = np.cos(bearings)
         self._sb = np.sin(bearings)
         dist = m.focus_height / np.tan(-self._elev[:self._nground])
@@ -235,11 +230,17 @@ class OmniCameraRenderer:
         self._interp = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
 
         self._build_static(field, pal)
-        self._background = _rgb(pal.background)
+        # the render's buffers: carpet lookup, the polar buffer's carpet and sky
+        self._maps = np.empty(self._ground.shape, np.float32)
+        self._imaps = np.empty(self._ground.shape, np.int16)
+        self._no_map = np.empty(0, np.float32)  # (maps in one 2-channel array)
+        self._carpet = self._scene[:, :self._nground]
+        self._sky = self._scene[:, self._nground:]
+        self._sky_template = np.empty(self._sky.shape, np.uint8)
+        self._sky_template[:] = pal.background
+        self._tan_padded = np.concatenate(([-math.inf], self._tan, [math.inf]))
         self._wx = np.empty(self._nb)
         self._wy = np.empty(self._nb)
-        # per polar sample (row-major), the depth of what covers it: inf between renders
-        self._depth = np.full(self._nb * self._nr, math.inf)
 
         self._npix = m.height * m.width * 3
         self._noise: tuple[np.ndarray, np.ndarray] | None = None
@@ -318,6 +319,7 @@ class OmniCameraRenderer:
         self._robot_colour = {team: colours(pal.robot, getattr(pal, team), pal.robot, pal.robot)
                               for team in ("cyan", "magenta")}
         self._ball_colour = colours(pal.ball)
+        colours(pal.mask, pal.mask, pal.mask)  # the empty bands 1-3 of the last object
         self._colour_items = np.array(table, np.uint8).view("V3").reshape(-1)
 
     # ---- rendering -----------------------------------------------------------------------
@@ -335,12 +337,15 @@ class OmniCameraRenderer:
         res = self._res
         affine = np.array([[c / res, -s / res, (px - self._x0) / res - 0.5],
                            [s / res, c / res, (py - self._y0) / res - 0.5]])
-        maps = cv2.transform(self._ground, affine)
-        carpet = cv2.remap(self._texture, maps, None, cv2.INTER_NEAREST,
-                           borderMode=cv2.BORDER_CONSTANT, borderValue=self._outside)
-        scene = self._scene
-        scene[:, :self._nground] = carpet
-        scene[:, self._nground:] = self._background
+        # the carpet: texture coordinates of the ground samples, rounded to fixed point by
+        # convertMaps (as remap rounds a float map for INTER_NEAREST: the same texels, at half
+        # the cost of remap's own conversion), looked up straight into the polar buffer
+        cv2.transform(self._ground, affine, dst=self._maps)
+        cv2.convertMaps(self._maps, self._no_map, cv2.CV_16SC2, dstmap1=self._imaps,
+                        nninterpolation=True)
+        cv2.remap(self._texture, self._imaps, None, cv2.INTER_NEAREST, dst=self._carpet,
+                  borderMode=cv2.BORDER_CONSTANT, borderValue=self._outside)
+        np.copyto(self._sky, self._sky_template)
         # world directions of the bearing rows
         np.subtract(c * self._cb, s * self._sb, out=self._wx)
         np.add(s * self._cb, c * self._sb, out=self._wy)
@@ -354,33 +359,32 @@ class OmniCameraRenderer:
             cv2.subtract(img, down[off:off + self._npix].reshape(img.shape), dst=img)
         return img
 
-    def _window(self, lo: float, hi: float) -> np.ndarray:
-        """Indices of the bearing rows whose rays lie in ``[lo, hi]`` (robot frame, rad, any
-        turn), with one row of margin each side (the hit tests decide exactly within it),
-        wrapping through the bearing -pi = pi."""
+    def _span(self, lo: float, hi: float) -> tuple[int, int]:
+        """First bearing row and number of rows whose rays lie in ``[lo, hi]`` (robot frame,
+        rad, any turn), with one row of margin each side (the hit tests decide exactly within
+        it), wrapping through the bearing -pi = pi: all rows from row 0 for a wider span."""
         j0 = math.floor((lo + math.pi) / self._db) - 1
         n = math.ceil((hi + math.pi) / self._db) + 2 - j0
-        if n >= self._nb:
-            return self._all_rows
-        j0 %= self._nb
-        if j0 + n <= self._nb:
-            return self._all_rows[j0:j0 + n]
-        return np.arange(j0, j0 + n) % self._nb
+        return (0, self._nb) if n >= self._nb else (j0 % self._nb, n)
 
     def _objects(self, px: float, py: float, th: float, robots: Sequence[RobotDisc],
                  ball: tuple[float, ...] | None) -> None:
         """Every object into the scene, each only over the bearing rows it can cover: per row
-        the distance t where the ray meets it, its depth (the ray's first contact; inf: the ray
-        misses it) and the height range [z0, z1] it covers at t (see :meth:`_fill`).
+        the distance t where the ray meets it, its depth (the ray's first contact) and the
+        height range [z0, z1] it covers at t, and whether the ray meets it at all (see
+        :meth:`_fill`).
 
         The rows of all objects are computed together, one numpy call per step for all the
-        cylinders, one for all the walls (per object, as before, numpy's call overhead cost more
-        than the arithmetic: module docstring)."""
+        cylinders, one for all the walls, one for the ball (per object, as before, numpy's call
+        overhead cost more than the arithmetic: module docstring); per object only its span of
+        rows, its band edges and first colour are found in Python."""
         h_f = self.mirror.focus_height
-        rows: list[np.ndarray] = []
-        # cylinders (flags, posts, robots): per object x, y, r^2, height, h_f - height,
-        # band edges, first colour in the colour table
-        cyl: list[tuple[float, ...]] = []
+        inf = math.inf
+        spans: list[tuple[int, int]] = []
+        # per object: three band edges and its first colour in the colour table
+        bands: list[tuple[float, float, float, int]] = []
+        # cylinders (flags, posts, robots): x, y, r^2, height, h_f - height
+        cyl: list[tuple[float, float, float, float, float]] = []
         robot_cyl = ((r.x, r.y, r.radius, r.height,
                       (r.height - MARKER_GAP - MARKER_HEIGHT, r.height - MARKER_GAP, r.height),
                       self._robot_colour[r.team]) for r in robots)
@@ -390,123 +394,152 @@ class OmniCameraRenderer:
             if dist <= radius:  # the camera's own robot
                 continue
             b, half = math.atan2(oy, ox) - th, math.asin(radius / dist)
-            rows.append(self._window(b - half, b + half))
-            cyl.append((ox, oy, radius * radius, height, h_f - height, *edges, colour))
+            spans.append(self._span(b - half, b + half))
+            cyl.append((ox, oy, radius * radius, height, h_f - height))
+            bands.append((*edges, colour))
+        # goal walls and crossbars: start, extent, the camera's side, height range
         walls: list[tuple[float, ...]] = []
-        for ax, ay, ex, ey, z0, z1, ix, iy, colour_in, colour_out in self._walls:  # goals
+        for ax, ay, ex, ey, z0, z1, ix, iy, colour_in, colour_out in self._walls:
             ax, ay, ix, iy = ax - px, ay - py, ix - px, iy - py
             a = math.atan2(ay, ax) - th
             turn = math.remainder(math.atan2(ay + ey, ax + ex) - th - a, 2.0 * math.pi)
-            rows.append(self._window(a + min(0.0, turn), a + max(0.0, turn)))
+            spans.append(self._span(a + min(0.0, turn), a + max(0.0, turn)))
             cam_side = ax * ey - ay * ex
             inside = (ex * (iy - ay) - ey * (ix - ax)) * cam_side > 0.0
-            walls.append((ax, ay, ex, ey, cam_side, z0, z1, colour_in if inside else colour_out))
-        nc = len(cyl)
-        lens = np.array([len(r) for r in rows])
-        idx = np.concatenate(rows)
-        wx, wy = self._wx[idx], self._wy[idx]
-        nci = int(lens[:nc].sum())
-        inf = math.inf
-        with np.errstate(all="ignore"):  # misses: their depth is inf, the rest is not used
-            c = np.repeat(np.array(cyl).reshape(-1, 9), lens[:nc], axis=0).T
-            cwx, cwy = wx[:nci], wy[:nci]
-            proj = c[0] * cwx + c[1] * cwy
-            perp = c[0] * cwy - c[1] * cwx
-            disc = c[2] - perp * perp
-            chord = np.sqrt(np.maximum(disc, 0.0))
-            t_c = proj - chord
-            hit_c = (disc >= 0.0) & (t_c > 0.0)
-            # a top below the viewpoint is seen as a cap up to where the ray leaves it
-            z1_c = np.where(c[3] >= h_f, c[3], h_f - t_c * c[4] / (proj + chord))
-            w = np.repeat(np.array(walls).reshape(-1, 8), lens[nc:], axis=0).T
-            wwx, wwy = wx[nci:], wy[nci:]
-            den = wwx * w[3] - wwy * w[2]
-            t_w = w[4] / den
-            along = (w[0] * wwy - w[1] * wwx) / den
-            hit_w = (t_w > 0.0) & (along >= 0.0) & (along <= 1.0)
-            parts = [(idx, np.concatenate((t_c, t_w)), None, np.concatenate((
-                np.zeros(nci), w[5])), np.concatenate((z1_c, w[6])),
-                np.concatenate((hit_c, hit_w)), np.concatenate((c[5], np.full(len(t_w), inf))),
-                np.concatenate((c[6], np.full(len(t_w), inf))),
-                np.concatenate((c[7], np.full(len(t_w), inf))),
-                np.concatenate((c[8], w[7])), lens)]
-            if ball is not None:
-                parts.append(self._ball_rows(px, py, th, ball))
-            self._fill(parts)
-
-    def _ball_rows(self, px: float, py: float, th: float,
-                   ball: tuple[float, ...]) -> tuple[Any, ...]:
-        """The ball's rows for :meth:`_fill` (a sphere: exact silhouette), or none."""
-        h_f = self.mirror.focus_height
+            walls.append((ax, ay, ex, ey, cam_side, z0, z1))
+            bands.append((inf, inf, inf, colour_in if inside else colour_out))
         R = self.field.ball_radius
-        bx, by, dz = ball[0] - px, ball[1] - py, ball[2] - h_f
-        dist = math.hypot(bx, by)
-        if dist <= R:
-            rows = np.zeros(0, np.intp)
-        else:
-            b, half = math.atan2(by, bx) - th, math.asin(R / dist)
-            rows = self._window(b - half, b + half)
-        wx, wy = self._wx[rows], self._wy[rows]
-        t0 = bx * wx + by * wy
-        perp = bx * wy - by * wx
-        rho = np.sqrt(np.maximum(R * R - perp * perp, 0.0))
-        hit = (rho > 0.0) & (t0 > 0.0)
-        # the section of the sphere in a row's vertical plane is a circle of radius rho at
-        # (t0, dz): the elevations within asin(rho / |centre|) of its centre's
-        centre = np.arctan2(dz, t0)
-        half_e = np.arcsin(np.minimum(rho / np.hypot(t0, dz), 1.0))
-        lim = math.pi / 2.0 - 1e-6
-        n = len(rows)
-        never = np.full(n, math.inf)
-        return (rows, t0, t0 - rho, h_f + t0 * np.tan(np.clip(centre - half_e, -lim, lim)),
-                h_f + t0 * np.tan(np.clip(centre + half_e, -lim, lim)), hit, never, never, never,
-                np.full(n, float(self._ball_colour)), np.array([n]))
+        if ball is not None:  # a sphere: exact silhouette
+            bx, by, dz = ball[0] - px, ball[1] - py, ball[2] - h_f
+            dist = math.hypot(bx, by)
+            if dist > R:
+                b, half = math.atan2(by, bx) - th, math.asin(R / dist)
+                spans.append(self._span(b - half, b + half))
+                bands.append((inf, inf, inf, self._ball_colour))
+            else:
+                ball = None
+        nc, nw = len(cyl), len(walls)
+        first, lens = np.array(spans).T
+        ends = np.cumsum(lens)
+        idx = np.repeat(first - ends + lens, lens) + np.arange(ends[-1])
+        idx %= self._nb
+        wx, wy = self._wx[idx], self._wy[idx]
+        nci, ncw = int(ends[nc - 1]) if nc else 0, int(ends[nc + nw - 1])
+        t, depth, z0, z1 = np.empty((4, len(idx)))
+        hit = np.empty(len(idx), bool)
+        with np.errstate(all="ignore"):  # misses: their depth is inf, the rest is not used
+            cx, cy, r2, height, h_down = np.repeat(np.array(cyl).reshape(-1, 5).T, lens[:nc],
+                                                   axis=1)
+            cwx, cwy = wx[:nci], wy[:nci]
+            proj = cx * cwx + cy * cwy
+            perp = cx * cwy - cy * cwx
+            disc = r2 - perp * perp
+            chord = np.sqrt(np.maximum(disc, 0.0))
+            t_c = np.subtract(proj, chord, out=t[:nci])
+            np.logical_and(disc >= 0.0, t_c > 0.0, out=hit[:nci])
+            z0[:nci] = 0.0
+            # a top below the viewpoint is seen as a cap up to where the ray leaves it
+            z1[:nci] = np.where(height >= h_f, height, h_f - t_c * h_down / (proj + chord))
+            ax, ay, ex, ey, cam_side, z0[nci:ncw], z1[nci:ncw] = np.repeat(
+                np.array(walls).reshape(-1, 7).T, lens[nc:nc + nw], axis=1)
+            wwx, wwy = wx[nci:ncw], wy[nci:ncw]
+            den = wwx * ey - wwy * ex
+            t_w = np.divide(cam_side, den, out=t[nci:ncw])
+            along = (ax * wwy - ay * wwx) / den
+            np.logical_and(t_w > 0.0, (along >= 0.0) & (along <= 1.0), out=hit[nci:ncw])
+            depth[:ncw] = t[:ncw]
+            if ball is not None:
+                bwx, bwy = wx[ncw:], wy[ncw:]
+                t0 = np.add(bx * bwx, by * bwy, out=t[ncw:])
+                perp = bx * bwy - by * bwx
+                rho = np.sqrt(np.maximum(R * R - perp * perp, 0.0))
+                np.logical_and(rho > 0.0, t0 > 0.0, out=hit[ncw:])
+                np.subtract(t0, rho, out=depth[ncw:])
+                # the section of the sphere in a row's vertical plane is a circle of radius
+                # rho at (t0, dz): the elevations within asin(rho / |centre|) of its centre's
+                centre = np.arctan2(dz, t0)
+                half_e = np.arcsin(np.minimum(rho / np.hypot(t0, dz), 1.0))
+                lim = math.pi / 2.0 - 1e-6
+                z0[ncw:] = h_f + t0 * np.tan(np.clip(centre - half_e, -lim, lim))
+                z1[ncw:] = h_f + t0 * np.tan(np.clip(centre + half_e, -lim, lim))
+        self._fill(idx, t, depth, z0, z1, hit, lens, np.array(bands))
 
-    def _fill(self, parts: Sequence[tuple[Any, ...]]) -> None:
-        """Objects into the scene from their rows: per row its bearing row index, t, depth (None:
-        t), the height range [z0, z1], whether the ray meets it, three band edges (inf: one
-        colour), its first colour in the colour table; last, the number of rows per object (the
-        rows of an object are consecutive).
+    def _fill(self, row: np.ndarray, t: np.ndarray, depth: np.ndarray, z0: np.ndarray,
+              z1: np.ndarray, hit: np.ndarray, lens: np.ndarray, bands: np.ndarray) -> None:
+        """Objects into the scene from their rows: per row its bearing row index, t, depth,
+        the height range [z0, z1] and whether the ray meets the object; per object its number
+        of rows (the rows of an object are consecutive) and its three band edges (ascending;
+        inf: one colour) and first colour in the colour table.
 
         A sample of a row is covered by an object if its ray height ``focus_height + t
         tan(elevation)`` lies in [z0, z1] and its elevation within the object's range over the
         rows it meets; of the objects covering it, the nearest (least depth; on a tie the first)
         paints it: exact occlusion, since in one row every object is a single surface at one
-        distance. A band edge splits the colours: above the i-th edge is colour i + 1."""
-        cols = [np.concatenate([p[i] if p[i] is not None else p[1] for p in parts])
-                for i in range(11)]
-        row, t, depth, z0, z1, hit, e0, e1, e2, colour, counts = cols
-        if not hit.any():
+        distance. A band edge splits the colours: above the i-th edge is colour i + 1.
+
+        How, with few numpy calls and none per sample but the last three: the ray height
+        rises with the radius column k (``tan`` ascends), so what a row of an object covers is
+        a run of columns per colour band, cut where the height passes z0, the band edges and z1
+        (:meth:`_first_above`, exactly the comparisons of the rule above); the runs are written
+        as one fancy assignment, the rows ordered by depth from far to near (on a tie the
+        later object first), so the nearest object is written last and stays (an earlier
+        version compared every candidate sample with a depth buffer by ``np.minimum.at``: the
+        same images pixel for pixel, at twice the CPU of this one)."""
+        sel = np.flatnonzero(hit)
+        if not len(sel):
             return
         h_f = self.mirror.focus_height
-        inf = math.inf
         # each object's elevation range over the rows it meets: its radius columns [k0, k1)
-        counts = counts[counts > 0]  # (reduceat takes no empty ranges)
-        starts = np.cumsum(counts) - counts
-        lo = np.minimum.reduceat(np.where(hit, np.arctan2(z0 - h_f, t), inf), starts)
-        hi = np.maximum.reduceat(np.where(hit, np.arctan2(z1 - h_f, t), -inf), starts)
-        k0 = np.searchsorted(self._elev, lo, "left")
-        k1 = np.searchsorted(self._elev, hi, "right")
-        span = np.repeat(np.maximum(k1 - k0, 0), counts)
-        k0 = np.repeat(k0, counts)
-        n = np.where(hit, span, 0)
-        pair = np.repeat(np.arange(len(n)), n)
-        k = np.arange(len(pair)) - np.repeat(np.cumsum(n) - n - k0, n)
-        z = h_f + t[pair] * self._tan[k]
-        cover = (z >= z0[pair]) & (z <= z1[pair])
-        pair, k, z = pair[cover], k[cover], z[cover]
-        flat = row[pair] * self._nr + k
-        d = depth[pair]
-        best = self._depth
-        np.minimum.at(best, flat, d)
-        win = d == best[flat]
-        best[flat] = inf
-        pair, k, z = pair[win], k[win], z[win]
-        band = (z > e0[pair]).astype(np.intp)
-        band += z > e1[pair]
-        band += z > e2[pair]
-        index = colour[pair].astype(np.intp) + band
+        per_obj = np.add.reduceat(hit, np.cumsum(lens) - lens, dtype=np.intp)
+        met = per_obj > 0
+        runs = per_obj[met]
+        starts = np.cumsum(runs) - runs
+        th, z0h, z1h = t[sel], z0[sel], z1[sel]
+        lo = np.minimum.reduceat(np.arctan2(z0h - h_f, th), starts)
+        hi = np.maximum.reduceat(np.arctan2(z1h - h_f, th), starts)
+        k0 = np.repeat(np.searchsorted(self._elev, lo, "left"), runs)
+        k1 = np.repeat(np.searchsorted(self._elev, hi, "right"), runs)
+        edges = np.repeat(bands[met], runs, axis=0)
+        # far to near, a tie later object first (stable sort, reversed)
+        order = np.argsort(depth[sel], kind="stable")[::-1]
+        sel, th, k0, k1, edges = sel[order], th[order], k0[order], k1[order], edges[order]
+        # per row the first column above z0 (z >= z0: z > the float below z0), above each band
+        # edge and above z1
+        bounds = np.empty((len(sel), 5))
+        bounds[:, 0] = np.nextafter(z0h[order], -math.inf)
+        bounds[:, 1:4] = edges[:, :3]
+        bounds[:, 4] = z1h[order]
+        k = self._first_above(th, bounds)
+        # band i covers [max(k_z0, k_edge i-1, k0), min(k_z1, k_edge i, k1)), i = 0..3
+        lower = np.maximum(np.maximum(k[:, :4], k[:, :1]), k0[:, None])
+        upper = np.minimum(np.minimum(k[:, 1:], k[:, 4:]), k1[:, None])
+        n = np.maximum(upper - lower, 0).ravel()
         # into the polar buffer as one 3-byte item per sample (a third of the cost of a 2-D
-        # index of the RGB scene); on a tie of depths the first object wins: written last
-        at = row[pair] * (self._nr + 2) + (k + 1)
-        self._polar_items[at[::-1]] = self._colour_items[index[::-1]]
+        # index of the RGB scene)
+        base = (row[sel] * (self._nr + 2) + 1)[:, None] + lower
+        colour = edges[:, 3].astype(np.intp)[:, None] + np.arange(4)
+        ends = np.cumsum(n)
+        at = np.repeat(base.ravel() - ends + n, n) + np.arange(ends[-1])
+        self._polar_items[at] = np.repeat(self._colour_items[colour.ravel()], n)
+
+    def _first_above(self, t: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+        """Per row i and bound v = ``bounds[i, j]``, the first radius column k whose ray height
+        ``focus_height + t[i] tan(elevation_k)`` (as :meth:`_fill` computes it) is above v;
+        ``radial_samples`` if none is.
+
+        The height is monotonic in k (t > 0, rounding keeps the order), so the column is the
+        first where that comparison turns true. ``searchsorted`` of ``(v - focus_height) / t``
+        among the tangents finds it but for rounding; the comparisons themselves then move each
+        guess a column down while the one below is above v and a column up while its own is
+        not, until no guess moves (one round that checks them all, in practice)."""
+        h_f, nr = self.mirror.focus_height, self._nr
+        tan = self._tan_padded  # -inf, the tangents, +inf: the column below 0 is never above
+        t = t[:, None]
+        k = np.searchsorted(self._tan, (bounds - h_f) / t, "right")
+        while True:
+            down = h_f + t * tan[k] > bounds
+            up = (k < nr) & (h_f + t * tan[k + 1] <= bounds)
+            if not (down.any() or up.any()):
+                return k
+            k += up
+            k -= down
