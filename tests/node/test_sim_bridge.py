@@ -6,9 +6,12 @@ import functools
 import hashlib
 import itertools
 import math
+import struct
 from typing import Any
 
 import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
 from omni_msgs.msg import (
     GroundTruth,
     KickerCommand,
@@ -19,15 +22,16 @@ from omni_msgs.msg import (
     RefereeState,
 )
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image, JointState
 
 from omni_kinematics.dynamics import OmniDynamics
 from omni_kinematics.geometry import RobotParams
-from omni_runtime import qos
+from omni_runtime import intra, qos
 from omni_runtime.node import stamp_to_sec
 from omni_runtime.schedule import frame_due
 from omni_runtime.testing import RosHarness
-from sim_bridge.node import SimBridgeNode
+from sim_bridge.node import SimBridgeNode, image_head, joint_state_head, serialized
 
 NS = "/cyan/r1"
 
@@ -53,11 +57,11 @@ class Driver:
         self.pubs[ns].publish(out)
 
 
-def _bridge(ros: RosHarness, **params: Any) -> SimBridgeNode:
+def _bridge(ros: RosHarness, name: str = "sim", **params: Any) -> SimBridgeNode:
     base: dict[str, Any] = {"camera_rate": 0.0, "referee": False, "markers_rate": 0.0,
                             "lockstep_timeout": 0.5, "start_settle": 0.3}
     base.update(params)
-    return ros.add_node(SimBridgeNode, "sim", parameter_overrides=base)
+    return ros.add_node(SimBridgeNode, name, parameter_overrides=base)
 
 
 def _wait_sim(ros: RosHarness, bridge: SimBridgeNode, seconds: float, timeout: float = 120.0
@@ -262,3 +266,52 @@ def test_realtime_mode_steps_without_commands_and_the_watchdog_zeroes(ros: RosHa
     ros.spin_until(lambda: bridge.lockstep.tick > 30, timeout=30.0, what="30 realtime ticks",
                    status=lambda: f"tick {bridge.lockstep.tick}")
     assert list(bridge.lockstep.zeroed()) == [NS]
+
+
+@pytest.mark.parametrize("frame_id", ["a", "ab", "abc", "abcd", "cyan/r1/base_link",
+                                      "magenta/r12/base_link"])
+def test_serialized_encoders_and_images_read_back_as_built(frame_id: str) -> None:
+    """The hand-serialized messages (every padding a frame id's length can give) read back,
+    through rclpy's own deserialization, as the messages with the same fields."""
+    rng = np.random.default_rng(len(frame_id))
+    for _ in range(20):
+        stamp = Time(sec=int(rng.integers(-2**31, 2**31)), nanosec=int(rng.integers(0, 10**9)))
+        angles = tuple(float(v) for v in rng.normal(0.0, 1e3, 3))
+        js = deserialize_message(serialized(joint_state_head(frame_id), stamp,
+                                            struct.pack("<3d", *angles), b"\0" * 8), JointState)
+        assert (js.header.stamp, js.header.frame_id) == (stamp, frame_id)
+        assert (list(js.name), tuple(js.position)) == (["odo1", "odo2", "odo3"], angles)
+        assert len(js.velocity) == len(js.effort) == 0
+        h, w = (int(v) for v in rng.integers(1, 40, 2))
+        frame = rng.integers(0, 256, (h, w, 3), np.uint8)
+        data = serialized(image_head(frame_id, h, w), stamp, frame.data)
+        msg = Image(height=h, width=w, encoding="rgb8", step=w * 3)
+        msg.header.stamp, msg.header.frame_id = stamp, frame_id
+        msg.data = frame.tobytes()
+        assert deserialize_message(data, Image) == msg
+        assert len(data) == len(serialize_message(msg))
+
+
+def test_bridge_serializes_sensors_unless_its_process_delivers_them_itself(ros: RosHarness
+                                                                           ) -> None:
+    """A bridge whose publishers go to DDS only sends encoders and images serialized; one in a
+    process with intra-process delivery sends the messages, which its local subscriptions
+    share. Both read the same, after the same steps of the same world."""
+    params: dict[str, Any] = {"robots": [NS], "poses": [0.5, -1.0, 0.3], "camera_rate": 30.0,
+                              "ball": [1.0, 0.0], "camera_noise": 0.0}
+    plain = _bridge(ros, **params)
+    intra.enable(ros.context)
+    local = _bridge(ros, "sim_local", **params)
+    stamp = Time(sec=3, nanosec=250_000_000)
+    for bridge in (plain, local):
+        bridge.world.set_voltages("cyan/r1", [6.0, -3.0, 2.0])
+        bridge.world.step(0.2)
+    raw, built = (b._joint_state(NS, "cyan/r1", stamp) for b in (plain, local))
+    assert isinstance(raw, bytes) and isinstance(built, JointState)
+    assert deserialize_message(raw, JointState) == built
+    assert any(abs(v) > 0.01 for v in built.position)
+    pose, ball = plain.world.robot_state("cyan/r1"), plain.world.ball_state()
+    raw, built = (b._image(NS, "cyan/r1", stamp, pose, {}, ball) for b in (plain, local))
+    assert isinstance(raw, bytes) and isinstance(built, Image)
+    assert deserialize_message(raw, Image) == built
+    assert len(np.unique(np.frombuffer(bytes(built.data), np.uint8))) > 10
