@@ -12,9 +12,12 @@ How (polar rendering; ``python bench/bench_camera.py`` measures it):
    map, so each column below the horizon has one fixed ground distance.
 2. Carpet: a top-down texture of the carpet and its white lines is rasterised once
    (``texture_resolution``, 2 cm). Each frame one ``cv2.transform`` moves the precomputed ground
-   points of all polar samples (base_link) into texture coordinates for the pose, and one
-   ``cv2.remap`` looks the carpet up; beyond the texture is the floor outside the boundary.
-   Above the horizon is ``background``.
+   points of all polar samples (base_link) into texture coordinates for the pose, rounded to
+   fixed point by ``cv2.convertMaps``, and one ``cv2.remap`` looks the carpet up straight into
+   the polar buffer; beyond the texture is the floor outside the boundary. Above the horizon is
+   ``background``, copied from a prepared block. (Remap's own rounding of a float map cost
+   twice that conversion; a copy of the carpet and a broadcast of the background colour 9 and
+   35 us: same images.)
 3. Vertical objects: for every object, over the bearing rows its angular extent can reach (a
    window from its silhouette's bearings, so a flag costs a few rows, not 720), the 2-D ray of a
    row meets the object at one horizontal distance t, and the object covers the samples of the
@@ -23,10 +26,11 @@ How (polar rendering; ``python bench/bench_camera.py`` measures it):
    every object is a single surface at one distance. (An earlier version painted all objects
    over all rows in painter's order: the same images, measured pixel for pixel, at a third more
    CPU.) The rows of all objects are computed in one pass of numpy calls and the samples they
-   cover resolved together (the nearest per sample by ``np.minimum.at``): one object at a time,
-   numpy's call overhead made the objects 1.13 ms of a 1.75 ms image, together 0.52 of 1.06 ms
-   (CPU, bench_camera's match states, one OpenCV thread), the same images pixel for pixel
-   (1,500 scenes compared). Goals are boxes:
+   cover resolved together: one object at a time, numpy's call overhead made the objects 1.13 ms
+   of a 1.75 ms image, together 0.52 of 1.06 ms (CPU, bench_camera's match states, one OpenCV
+   thread), the same images pixel for pixel (1,500 scenes compared). What a row of an object
+   covers is a run of radius columns per colour band, written far to near (``_fill``). Goals
+   are boxes:
    a back wall and two side walls (goal colour inside, ``goal_outside`` outside; no roof: it is
    above the viewpoint), two posts (cylinders) and a crossbar, all in the goal colour; corner
    flags are cylinders with three equal bands (``FieldGeometry.flags()``, bottom to top); robots
@@ -420,8 +424,8 @@ class OmniCameraRenderer:
                 ball = None
         nc, nw = len(cyl), len(walls)
         first, lens = np.array(spans).T
-        ends = np.cumsum(lens)
-        idx = np.repeat(first - ends + lens, lens) + np.arange(ends[-1])
+        ends = lens.cumsum()
+        idx = (first - ends + lens).repeat(lens) + np.arange(ends[-1])
         idx %= self._nb
         wx, wy = self._wx[idx], self._wy[idx]
         nci, ncw = int(ends[nc - 1]) if nc else 0, int(ends[nc + nw - 1])
@@ -481,27 +485,27 @@ class OmniCameraRenderer:
         rises with the radius column k (``tan`` ascends), so what a row of an object covers is
         a run of columns per colour band, cut where the height passes z0, the band edges and z1
         (:meth:`_first_above`, exactly the comparisons of the rule above); the runs are written
-        as one fancy assignment, the rows ordered by depth from far to near (on a tie the
-        later object first), so the nearest object is written last and stays (an earlier
-        version compared every candidate sample with a depth buffer by ``np.minimum.at``: the
-        same images pixel for pixel, at twice the CPU of this one)."""
+        as one ``np.put``, the rows ordered by depth from far to near (on a tie the later
+        object first), so the nearest object is written last and stays (an earlier version
+        compared every candidate sample with a depth buffer by ``np.minimum.at``: the same
+        images pixel for pixel, at some 15 % more CPU for this step)."""
         sel = np.flatnonzero(hit)
         if not len(sel):
             return
         h_f = self.mirror.focus_height
         # each object's elevation range over the rows it meets: its radius columns [k0, k1)
-        per_obj = np.add.reduceat(hit, np.cumsum(lens) - lens, dtype=np.intp)
+        per_obj = np.add.reduceat(hit, lens.cumsum() - lens, dtype=np.intp)
         met = per_obj > 0
         runs = per_obj[met]
-        starts = np.cumsum(runs) - runs
+        starts = runs.cumsum() - runs
         th, z0h, z1h = t[sel], z0[sel], z1[sel]
         lo = np.minimum.reduceat(np.arctan2(z0h - h_f, th), starts)
         hi = np.maximum.reduceat(np.arctan2(z1h - h_f, th), starts)
-        k0 = np.repeat(np.searchsorted(self._elev, lo, "left"), runs)
-        k1 = np.repeat(np.searchsorted(self._elev, hi, "right"), runs)
-        edges = np.repeat(bands[met], runs, axis=0)
+        k0 = self._elev.searchsorted(lo, "left").repeat(runs)
+        k1 = self._elev.searchsorted(hi, "right").repeat(runs)
+        edges = bands[met].repeat(runs, axis=0)
         # far to near, a tie later object first (stable sort, reversed)
-        order = np.argsort(depth[sel], kind="stable")[::-1]
+        order = depth[sel].argsort(kind="stable")[::-1]
         sel, th, k0, k1, edges = sel[order], th[order], k0[order], k1[order], edges[order]
         # per row the first column above z0 (z >= z0: z > the float below z0), above each band
         # edge and above z1
@@ -518,9 +522,9 @@ class OmniCameraRenderer:
         # index of the RGB scene)
         base = (row[sel] * (self._nr + 2) + 1)[:, None] + lower
         colour = edges[:, 3].astype(np.intp)[:, None] + np.arange(4)
-        ends = np.cumsum(n)
-        at = np.repeat(base.ravel() - ends + n, n) + np.arange(ends[-1])
-        self._polar_items[at] = np.repeat(self._colour_items[colour.ravel()], n)
+        ends = n.cumsum()
+        at = (base.ravel() - ends + n).repeat(n) + np.arange(ends[-1])
+        np.put(self._polar_items, at, self._colour_items[colour.ravel()].repeat(n))
 
     def _first_above(self, t: np.ndarray, bounds: np.ndarray) -> np.ndarray:
         """Per row i and bound v = ``bounds[i, j]``, the first radius column k whose ray height
@@ -535,7 +539,7 @@ class OmniCameraRenderer:
         h_f, nr = self.mirror.focus_height, self._nr
         tan = self._tan_padded  # -inf, the tangents, +inf: the column below 0 is never above
         t = t[:, None]
-        k = np.searchsorted(self._tan, (bounds - h_f) / t, "right")
+        k = self._tan.searchsorted((bounds - h_f) / t, "right")
         while True:
             down = h_f + t * tan[k] > bounds
             up = (k < nr) & (h_f + t * tan[k + 1] <= bounds)
