@@ -1,6 +1,7 @@
 """CPU of one robot's nodes per simulated second, by node, without DDS between them.
 
-    python bench/bench_robot_nodes.py [--seconds 10] [--no-vision] [--json]
+    python bench/bench_robot_nodes.py [--seconds 10] [--no-vision] [--digest] [--json]
+    python bench/bench_robot_nodes.py --recording match.mcap [--namespace /cyan/r1] [--digest]
 
 The nodes of :func:`omni_bringup.stack.robot_stack` (play, as in the 4v4 match) are created in one
 process and one Context, but no executor spins them: every publisher's ``publish`` is replaced by
@@ -15,8 +16,14 @@ Each callback's own CPU time (``time.process_time_ns``, the time of the callback
 taken out) is summed per node. Printed: CPU ms per sim second per node and in total, and
 microseconds per call per callback. Messaging through DDS (take, publish to other processes) and
 the executor are not in these figures; bench/bench_match.py measures the whole. With ``--digest``
-it also prints a hash of everything published per topic: a change that claims to keep the
-outputs must keep the hashes. Asserts nothing.
+it also prints a hash of everything published per topic (every field, floats by their bits): a
+change that claims to keep the outputs must keep the hashes. Asserts nothing.
+
+With ``--recording FILE.mcap`` (a match recorded with ``--record``) it re-runs instead the 100 Hz
+chain of every robot (odometry, localization, control, with the recording's parameters) on the
+recorded joint_states, observations and motion goals, delivered directly in log time order: the
+same figures per node (CPU ms per sim s summed over the robots), and with ``--digest`` the hashes
+of the chain's outputs on real match inputs.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ import hashlib
 import json
 import math
 import os
+import struct
 import sys
 import time
 from collections import defaultdict
@@ -95,31 +103,110 @@ class _Timer:
         return timed
 
 
+def _connect(specs: list[Any], context: Context, timer: _Timer, digest: bool,
+             hashes: dict[str, Any]) -> tuple[list[Any], dict[str, list[Callable[[Any], None]]]]:
+    """The nodes of ``specs`` in ``context``, each publisher calling the (timed) callbacks of
+    the same topic among them directly; with ``digest`` what goes out is hashed per topic."""
+    routes: dict[str, list[Callable[[Any], None]]] = defaultdict(list)
+    nodes = []
+    for spec in specs:
+        node = load_class(spec.cls)(spec.name, namespace=spec.namespace, context=context,
+                                    parameter_overrides=spec.parameters)
+        nodes.append(node)
+        for sub in node.subscriptions:
+            routes[sub.topic_name].append(
+                timer.wrap(f"{spec.name}.{sub.callback.__name__}", sub.callback))
+    for node in nodes:
+        for pub in node.publishers:
+            def deliver(msg: Any, topic: str = pub.topic_name) -> None:
+                if digest and topic != "/diagnostics":
+                    hashes.setdefault(topic, hashlib.sha256()).update(_digest_bytes(msg))
+                for cb in routes.get(topic, ()):
+                    cb(msg)
+            pub.publish = deliver
+    return nodes, routes
+
+
+def _digest_bytes(msg: Any) -> bytes:
+    """A message's fields, floats by their bits (a numpy array's repr rounds them)."""
+    out = []
+    stack = [msg]
+    while stack:
+        m = stack.pop()
+        if hasattr(m, "get_fields_and_field_types"):
+            stack.extend(getattr(m, f) for f in reversed(list(m.get_fields_and_field_types())))
+        elif isinstance(m, np.ndarray):
+            out.append(m.tobytes())
+        elif isinstance(m, list | tuple):
+            stack.extend(reversed(m))
+        elif isinstance(m, float):
+            out.append(struct.pack("<d", m))
+        else:
+            out.append(repr(m).encode())
+    return b"|".join(out)
+
+
 def run(seconds: float, vision: bool, digest: bool = False) -> dict[str, Any]:
     context = Context()
     rclpy.init(context=context)
     timer = _Timer()
-    routes: dict[str, list[Callable[[Any], None]]] = defaultdict(list)
     hashes: dict[str, Any] = {}
-    nodes = []
+    nodes: list[Any] = []
     try:
-        start = _path(0.0)
-        for spec in robot_stack(NS, start, vision=vision, play=True, localize=True):
-            node = load_class(spec.cls)(spec.name, namespace=spec.namespace, context=context,
-                                        parameter_overrides=spec.parameters)
-            nodes.append(node)
-            for sub in node.subscriptions:
-                routes[sub.topic_name].append(
-                    timer.wrap(f"{spec.name}.{sub.callback.__name__}", sub.callback))
-        for node in nodes:
-            for pub in node.publishers:
-                def deliver(msg: Any, topic: str = pub.topic_name) -> None:
-                    if digest and topic != "/diagnostics":
-                        hashes.setdefault(topic, hashlib.sha256()).update(repr(msg).encode())
-                    for cb in routes.get(topic, ()):
-                        cb(msg)
-                pub.publish = deliver
+        specs = robot_stack(NS, _path(0.0), vision=vision, play=True, localize=True)
+        nodes, routes = _connect(specs, context, timer, digest, hashes)
         out = _feed(seconds, vision, routes, timer)
+        if digest:
+            out["digests"] = {k: v.hexdigest()[:16] for k, v in sorted(hashes.items())}
+        return out
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+#: the nodes re-run on a recording: the 100 Hz chain of each robot
+CHAIN = ("odometry", "localization", "control")
+
+
+def run_recording(path: str, namespaces: list[str] | None, digest: bool = False
+                  ) -> dict[str, Any]:
+    """The chain's nodes (:data:`CHAIN`, with the recording's parameters) of every robot of a
+    recorded match (or of ``namespaces``), fed the recorded messages of the topics they take
+    and no chain node publishes (joint_states, observations, motion_goal) in log time order,
+    one after the other; no DDS, no executor (a pose held for its image's observations waits
+    for the next message, not for a timer)."""
+    from rclpy.serialization import deserialize_message
+
+    from omni_bringup import mcap_io
+    from omni_bringup.replay import _node_specs
+
+    info = mcap_io.read_info(path)
+    specs = [s for s in _node_specs(info, CHAIN, namespaces or [])
+             if not namespaces or s.namespace in namespaces]
+    context = Context()
+    rclpy.init(context=context)
+    timer = _Timer()
+    hashes: dict[str, Any] = {}
+    nodes: list[Any] = []
+    try:
+        nodes, routes = _connect(specs, context, timer, digest, hashes)
+        published = {pub.topic_name for node in nodes for pub in node.publishers}
+        inputs = sorted(set(routes) - published)
+        classes = {t.topic: load_class(t.type.replace("/msg/", ".msg:"))
+                   for t in info.topics if t.topic in inputs}
+        msgs = [(m.topic, deserialize_message(m.data, classes[m.topic]))
+                for m in mcap_io.read_messages(path, topics=inputs)]
+        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                  for _, m in msgs if hasattr(m, "header")]
+        sim = stamps[-1] - stamps[0] if stamps else 0.0
+        cpu0 = time.process_time()
+        for topic, msg in msgs:
+            _deliver(routes, topic, msg)
+        cpu = time.process_time() - cpu0
+        out = _figures(timer, max(sim, 1.0), cpu)
+        out["robots"] = len({s.namespace for s in specs})
+        out["messages_fed"] = len(msgs)
         if digest:
             out["digests"] = {k: v.hexdigest()[:16] for k, v in sorted(hashes.items())}
         return out
@@ -186,7 +273,10 @@ def _feed(seconds: float, vision: bool, routes: dict[str, list[Callable[[Any], N
             model.ball.position.x, model.ball.position.y = ball
             _deliver(routes, "/cyan/team_world_model", model)
     cpu = time.process_time() - cpu0
-    sim = ticks * DT
+    return _figures(timer, ticks * DT, cpu)
+
+
+def _figures(timer: _Timer, sim: float, cpu: float) -> dict[str, Any]:
     per_node: dict[str, float] = defaultdict(float)
     for key, ns in timer.total.items():
         per_node[key.split(".")[0]] += ns * 1e-6 / sim
@@ -209,16 +299,26 @@ def main() -> None:
     parser.add_argument("--digest", action="store_true",
                         help="print a hash of everything published per topic (to check that a "
                         "change keeps the outputs; the hashing inflates the timings)")
+    parser.add_argument("--recording", metavar="FILE.mcap",
+                        help="instead: re-run each robot's odometry, localization and control "
+                        "on a recorded match's joint_states, observations and motion goals")
+    parser.add_argument("--namespace", action="append",
+                        help="with --recording: only these robots (e.g. /cyan/r1)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import cv2
     cv2.setNumThreads(1)
-    out = run(args.seconds, not args.no_vision, args.digest)
+    if args.recording:
+        out = run_recording(args.recording, args.namespace, args.digest)
+        what = f"{out['robots']} robots' chains on {args.recording}"
+    else:
+        out = run(args.seconds, not args.no_vision, args.digest)
+        what = "one robot's nodes"
     if args.json:
         print(json.dumps(out, indent=2))
         return
-    print(f"one robot's nodes, {out['sim_s']:.1f} sim s, no DDS between them")
+    print(f"{what}, {out['sim_s']:.1f} sim s, no DDS between them")
     print("CPU ms per sim s by node:")
     for k, v in out["cpu_ms_per_sim_s"].items():
         print(f"  {k:14s} {v:8.2f}")

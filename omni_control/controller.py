@@ -46,7 +46,7 @@ from enum import Enum
 from omni_control.goals import Goal, Pose, Reference
 from omni_control.goals import _PolylineGoal as PolylineGoal
 from omni_control.pid import PID, HeadingPD
-from omni_kinematics.geometry import RobotParams, drive_directions, wrap_angle
+from omni_kinematics.geometry import RobotParams, drive_direction_rows, wrap_angle
 from omni_runtime.config import check_fields, check_range
 
 
@@ -148,7 +148,7 @@ class ControlGains:
 class OmniController:
     """Eq. 25-30 with goals, saturation, feed-forward and status; one instance per robot.
 
-    ``step`` is the hot path: plain floats, one ``drive_directions`` call.
+    ``step`` is the hot path: plain floats (``drive_direction_rows``, no arrays).
     """
 
     def __init__(self, params: RobotParams | None = None, gains: ControlGains | None = None,
@@ -261,7 +261,7 @@ class OmniController:
         Vy = self._pid_y.step(ref.y, y, dt, ref.vy, sat) + self._kv * ref.vy
         w = self._pid_th.step(ref.theta, th, dt, ref.omega) + self._kw * ref.omega
         w = min(max(w, -self._w_max), self._w_max)
-        (d1x, d1y), (d2x, d2y), (d3x, d3y) = drive_directions(th).tolist()
+        (d1x, d1y), (d2x, d2y), (d3x, d3y) = drive_direction_rows(th)
         v1, v2, v3 = d1x * Vx + d1y * Vy, d2x * Vx + d2y * Vy, d3x * Vx + d3y * Vy  # eq. 27
         # Largest s <= 1 with |s v_i + w| <= u_max on every wheel (|w| <= u_max, so s >= 0).
         lim = self._u_max

@@ -371,7 +371,16 @@ class PointGoal(_PolylineGoal):
         object.__setattr__(self, "target", _check_point("PointGoal", "target", self.target))
 
     def _points(self, origin: Pose) -> _Polyline:
-        return _polyline(((origin[0], origin[1]), self.target))
+        # The controller asks with the same origin (the pose the goal started from) at every
+        # step: the last answer is kept, the same tuple.
+        start = (origin[0], origin[1])
+        last = self.__dict__.get("_last_points")
+        if last is not None and last[0] == start:
+            line: _Polyline = last[1]
+            return line
+        line = _polyline((start, self.target))
+        object.__setattr__(self, "_last_points", (start, line))
+        return line
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -89,7 +89,17 @@ def drive_directions(theta: float, offset: float = 0.0) -> np.ndarray:
     as eq. 9, 10 and 16 require, not the radial vector of the printed eq. 3 (see module docstring).
     Row i is ``(-sin(theta + a_i), cos(theta + a_i))`` with ``a_i`` from :func:`wheel_angles`.
     """
-    return np.array([[-math.sin(theta + a), math.cos(theta + a)] for a in wheel_angles(offset)])
+    return np.array(drive_direction_rows(theta, offset))
+
+
+def drive_direction_rows(theta: float, offset: float = 0.0
+                         ) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+    """The rows of :func:`drive_directions` as plain floats, the same values (a controller's
+    step needs three pairs of floats, not an array made and taken apart again)."""
+    a1, a2, a3 = wheel_angles(offset)
+    return ((-math.sin(theta + a1), math.cos(theta + a1)),
+            (-math.sin(theta + a2), math.cos(theta + a2)),
+            (-math.sin(theta + a3), math.cos(theta + a3)))
 
 
 def wheel_matrix(theta: float, L: float, offset: float = 0.0) -> np.ndarray:

@@ -144,12 +144,13 @@ class PassiveOdometry:
         the next good one is refused the same way, and the one after integrates again.
         """
         _check_angles(angles)
-        a0, a1, a2 = (float(v) for v in angles)
+        a0, a1, a2 = float(angles[0]), float(angles[1]), float(angles[2])
         last, self._last = self._last, (a0, a1, a2)
         if last is None:
             return (self._x, self._y, self._theta)
         d = (a0 - last[0], a1 - last[1], a2 - last[2])
-        if not all(abs(v) <= self.MAX_INCREMENT for v in d):  # NaN from inf - inf too
+        top = self.MAX_INCREMENT
+        if not (abs(d[0]) <= top and abs(d[1]) <= top and abs(d[2]) <= top):  # NaN too
             raise ValueError(f"PassiveOdometry: wheel-angle increments {d!r} rad exceed "
                              f"{self.MAX_INCREMENT} rad: encoders re-latched")
         dx, dy, dth = self._body_displacement(d)
@@ -167,5 +168,6 @@ class PassiveOdometry:
 def _check_angles(angles: Vector3) -> None:
     if len(angles) != 3:
         raise ValueError(f"PassiveOdometry: {len(angles)} wheel angles given; 3 are needed")
-    if not all(math.isfinite(v) for v in angles):
+    a0, a1, a2 = angles
+    if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(a2)):
         raise ValueError(f"PassiveOdometry: wheel angles {tuple(angles)!r} must be finite (rad)")

@@ -13,12 +13,13 @@ current heading. So a correction of the heading by vision turns all later odomet
   each vision fix, eq. 41, ``P = 0.9 P_odometry + 0.1 P_vision`` (the heading the same way,
   along the shorter way round); step 4 restarts odometry from P (the next increment is added to
   it). The covariance follows the same weights (independent errors assumed).
-- :class:`EkfFusion`, a Kalman filter on the same model (filterpy's ``ExtendedKalmanFilter``):
-  prediction through the increment's Jacobian with process noise growing with the distance and
-  turn travelled and with time; update with the fix, whose noise is the AWGN of eq. 42-43 plus the
-  fix's own covariance (the sensitivity of 5.2 scales it per position); residual and state
-  heading wrapped; a fix whose Mahalanobis distance exceeds ``gate`` is refused and counted, and
-  after ``reset_after`` refusals in a row the filter restarts from the fix (it was lost).
+- :class:`EkfFusion`, a Kalman filter on the same model (the steps of filterpy's
+  ``ExtendedKalmanFilter``): prediction through the increment's Jacobian with process noise
+  growing with the distance and turn travelled and with time; update with the fix, whose noise
+  is the AWGN of eq. 42-43 plus the fix's own covariance (the sensitivity of 5.2 scales it per
+  position); residual and state heading wrapped; a fix whose Mahalanobis distance exceeds
+  ``gate`` is refused and counted, and after ``reset_after`` refusals in a row the filter
+  restarts from the fix (it was lost).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
+import scipy.linalg
 
 from omni_kinematics.geometry import wrap_angle
 from omni_localization.noise import AwgnNoise
@@ -75,10 +76,14 @@ class MotionNoise:
     theta_per_second: float = 1e-4
     """heading variance per second, rad^2/s."""
 
-    def covariance(self, inc: Increment, dt: float) -> np.ndarray:
+    def variances(self, inc: Increment, dt: float) -> tuple[float, float]:
+        """The xy and the heading variance added by increment ``inc`` over ``dt`` s."""
         dt = max(0.0, dt)
-        q_xy = self.per_metre * math.hypot(inc[0], inc[1]) + self.xy_per_second * dt
-        q_th = self.per_radian * abs(inc[2]) + self.theta_per_second * dt
+        return (self.per_metre * math.hypot(inc[0], inc[1]) + self.xy_per_second * dt,
+                self.per_radian * abs(inc[2]) + self.theta_per_second * dt)
+
+    def covariance(self, inc: Increment, dt: float) -> np.ndarray:
+        q_xy, q_th = self.variances(inc, dt)
         return np.diag([q_xy, q_xy, q_th])
 
 
@@ -147,18 +152,6 @@ class WeightedFusion:
         return True
 
 
-class _PoseEkf(ExtendedKalmanFilter):
-    """filterpy's EKF with the odometry motion model as its state transition."""
-
-    x: np.ndarray
-
-    def predict_x(self, u: np.ndarray | int = 0) -> None:
-        if isinstance(u, np.ndarray):
-            x = apply_increment((float(self.x[0, 0]), float(self.x[1, 0]), float(self.x[2, 0])),
-                                (float(u[0]), float(u[1]), float(u[2])))
-            self.x = np.array([[x[0]], [x[1]], [x[2]]])
-
-
 def _residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     y = a - b
     y[2, 0] = wrap_angle(float(y[2, 0]))
@@ -169,7 +162,17 @@ _H = np.eye(3)
 
 
 class EkfFusion:
-    """Extended Kalman filter on (x, y, theta) (see module docstring)."""
+    """Extended Kalman filter on (x, y, theta) (see module docstring).
+
+    The steps are filterpy's ``ExtendedKalmanFilter`` (predict: ``x = f(x, u)``,
+    ``P = F P F^T + Q``; update: ``K = P H^T (H P H^T + R)^-1``, ``x = x + K y``,
+    ``P = (I - K H) P (I - K H)^T + K R K^T``, the Joseph form), written out with the same numpy
+    and scipy calls in the same order, so the results are the same to the bit, but without its
+    bookkeeping (prior and posterior copies, a deep copy of z, a 3x1 state array), as the filter
+    runs 100 times a second in every robot. The state is three floats (the motion model and the
+    residual are float arithmetic either way); the covariance products stay numpy's: OpenBLAS
+    fuses multiply-adds, which plain float arithmetic would not reproduce bit for bit.
+    """
 
     def __init__(self, pose: Pose, *, motion: MotionNoise | None = None,
                  noise: AwgnNoise | None = None, initial_sigma_xy: float = 0.1,
@@ -182,9 +185,10 @@ class EkfFusion:
         self.gate = gate
         self.reset_after = reset_after
         self.use_fix_covariance = use_fix_covariance
-        self._ekf = _PoseEkf(dim_x=3, dim_z=3)
-        self._ekf.x = np.array([[pose[0]], [pose[1]], [wrap_angle(pose[2])]])
-        self._ekf.P = _initial_cov(initial_sigma_xy, initial_sigma_theta)
+        self._x: Pose = (float(pose[0]), float(pose[1]), wrap_angle(pose[2]))
+        self._P = _initial_cov(initial_sigma_xy, initial_sigma_theta)
+        self._F = np.eye(3)  # the motion Jacobian, its two entries set by each predict
+        self._Q = np.zeros((3, 3))  # the process noise, its diagonal set by each predict
         self.rejected = 0
         self.resets = 0
         self.in_a_row = 0
@@ -193,22 +197,25 @@ class EkfFusion:
 
     @property
     def pose(self) -> Pose:
-        x = self._ekf.x
-        return (float(x[0, 0]), float(x[1, 0]), float(x[2, 0]))
+        return self._x
 
     @property
     def covariance(self) -> np.ndarray:
-        return np.array(self._ekf.P, dtype=float)
+        return self._P.copy()
 
     def predict(self, inc: Increment, dt: float) -> None:
-        th = float(self._ekf.x[2, 0])
+        """The odometry increment through the motion model (:func:`apply_increment`) and its
+        Jacobian ``F``; process noise ``Q`` of :class:`MotionNoise`."""
+        th = self._x[2]
         c, s = math.cos(th), math.sin(th)
-        F = np.eye(3)
+        F, Q = self._F, self._Q
         F[0, 2] = -s * inc[0] - c * inc[1]
         F[1, 2] = c * inc[0] - s * inc[1]
-        self._ekf.F = F
-        self._ekf.Q = self.motion.covariance(inc, dt)
-        self._ekf.predict(u=np.array(inc, dtype=float))
+        q_xy, q_th = self.motion.variances(inc, dt)
+        Q[0, 0] = Q[1, 1] = q_xy
+        Q[2, 2] = q_th
+        self._x = apply_increment(self._x, inc)
+        self._P = np.dot(F, self._P).dot(F.T) + Q
 
     def _measurement_cov(self, fix: Fix) -> np.ndarray:
         r = self.noise.covariance()
@@ -220,8 +227,10 @@ class EkfFusion:
         """Fuse ``fix``; False (and counted) when it lies beyond the gate."""
         z = np.array([[fix.x], [fix.y], [fix.theta]])
         R = self._measurement_cov(fix)
-        y = _residual(z, self._ekf.x)
-        S = self._ekf.P + R
+        x0, x1, x2 = self._x
+        y = _residual(z, np.array([[x0], [x1], [x2]]))
+        P = self._P
+        S = P + R
         try:
             d2 = float((y.T @ np.linalg.solve(S, y))[0, 0])
         except np.linalg.LinAlgError:
@@ -231,15 +240,20 @@ class EkfFusion:
             self.rejected += 1
             self.in_a_row += 1
             if self.reset_after > 0 and self.in_a_row >= self.reset_after:
-                self._ekf.x = z.copy()
-                self._ekf.P = R.copy()
+                self._x = (float(z[0, 0]), float(z[1, 0]), float(z[2, 0]))
+                self._P = R.copy()
                 self.resets += 1
                 self.in_a_row = 0
             return False
         self.in_a_row = 0
-        self._ekf.update(z, HJacobian=lambda _x: _H, Hx=lambda x: x, R=R, residual=_residual)
-        self._ekf.x[2, 0] = wrap_angle(float(self._ekf.x[2, 0]))
-        self._ekf.P = 0.5 * (self._ekf.P + self._ekf.P.T)
+        PHT = np.dot(P, _H.T)
+        SI = scipy.linalg.inv(np.dot(_H, PHT) + R)
+        K = PHT.dot(SI)
+        k0, k1, k2 = np.dot(K, y).ravel().tolist()
+        I_KH = _H - np.dot(K, _H)
+        P = np.dot(I_KH, P).dot(I_KH.T) + np.dot(K, R).dot(K.T)
+        self._x = (x0 + k0, x1 + k1, wrap_angle(x2 + k2))
+        self._P = 0.5 * (P + P.T)
         return True
 
 

@@ -87,7 +87,8 @@ _ENDS: dict[int, str | None] = {
 _NOT_ESTIMATED = 1e6  # covariance of z, roll, pitch
 #: where the 3x3 x/y/yaw covariance goes in the 6x6 (x y z roll pitch yaw), row by row
 _COV_INDEX = np.array([6 * a + b for a in (0, 1, 5) for b in (0, 1, 5)])
-_NOT_ESTIMATED_INDEX = np.array([14, 21, 28])
+_COV_TEMPLATE = np.zeros(36)
+_COV_TEMPLATE[[14, 21, 28]] = _NOT_ESTIMATED
 _SUSPEND_AFTER = 3  # vision timeouts in a row before the node stops waiting
 #: the largest odometry motion between two readings taken as motion, m (no robot moves that
 #: far in one odometry period); a larger one is an odometry reset or a bad reading
@@ -428,9 +429,8 @@ class LocalizationNode(OmniNode):
         """The estimate into a message's (new, unpublished) pose: x, y, yaw and their
         covariance; z, roll, pitch marked not estimated. Filled in place: a message's
         constructor builds its sub-messages anyway, a second one would be built for nothing."""
-        cov = np.zeros(36)
+        cov = _COV_TEMPLATE.copy()  # zeros and the not-estimated diagonal
         cov[_COV_INDEX] = P.ravel()  # one numpy assignment, not nine element copies
-        cov[_NOT_ESTIMATED_INDEX] = _NOT_ESTIMATED
         out.covariance = cov
         out.pose.position.x, out.pose.position.y = pose[0], pose[1]
         out.pose.orientation = yaw_to_quaternion(pose[2])

@@ -16,8 +16,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- pip rosdep key (no Debian/Ubuntu package) -->
-  <exec_depend>python3-filterpy-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -18,7 +18,6 @@ Jacobian through :func:`arcs.arc_fix`; the fusion uses it as the per-position me
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -34,7 +33,7 @@ from omni_localization.arcs import (
     locate,
     observation_angles,
 )
-from omni_localization.sightings import NoFix, Sightings, field_posts, sightings_at
+from omni_localization.sightings import GoalSighting, NoFix, Sightings, field_posts, sightings_at
 from omni_runtime.field import FieldGeometry
 
 __all__ = [
@@ -144,21 +143,24 @@ def fix_covariance(sightings: Sightings, geometry: FieldGeometry, sigma_bearing:
     """
     cols = []
     located: dict[Any, Any] = {}
+    scale = 2.0 * h
     for gi, g in enumerate(sightings.goals):
-        for name in ("left", "right", "centre"):
+        for which in range(3):
             ends = []
             for step in (h, -h):
-                moved = dataclasses.replace(g, **{name: getattr(g, name) + step})
+                b = [g.left, g.right, g.centre]
+                b[which] += step
                 goals = list(sightings.goals)
-                goals[gi] = moved
+                goals[gi] = GoalSighting(g.goal, b[0], b[1], b[2], g.distance, g.occluded,
+                                         g.confidence)
                 sol = arc_fix(Sightings(tuple(goals), sightings.flags), geometry, behind=behind,
                               near=near, located=located)
                 if not isinstance(sol, ArcSolution):
                     return None
-                ends.append(np.array([sol.x, sol.y, sol.theta]))
-            d = ends[0] - ends[1]
-            d[2] = wrap_angle(float(d[2]))
-            cols.append(d / (2.0 * h))
+                ends.append(sol)
+            a, c = ends
+            cols.append([(a.x - c.x) / scale, (a.y - c.y) / scale,
+                         wrap_angle(a.theta - c.theta) / scale])
     if not cols:
         return None
     J = np.array(cols).T
