@@ -2,6 +2,7 @@
 
     python bench/bench_robot_nodes.py [--seconds 10] [--no-vision] [--digest] [--json]
     python bench/bench_robot_nodes.py --recording match.mcap [--namespace /cyan/r1] [--digest]
+                                      [--repeat 5]
 
 The nodes of :func:`omni_bringup.stack.robot_stack` (play, as in the 4v4 match) are created in one
 process and one Context, but no executor spins them: every publisher's ``publish`` is replaced by
@@ -304,17 +305,25 @@ def main() -> None:
                         "on a recorded match's joint_states, observations and motion goals")
     parser.add_argument("--namespace", action="append",
                         help="with --recording: only these robots (e.g. /cyan/r1)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="run this many times (fresh nodes each) and print the run with the "
+                        "least callback CPU: the machine's speed varies from run to run")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import cv2
     cv2.setNumThreads(1)
-    if args.recording:
-        out = run_recording(args.recording, args.namespace, args.digest)
-        what = f"{out['robots']} robots' chains on {args.recording}"
-    else:
-        out = run(args.seconds, not args.no_vision, args.digest)
-        what = "one robot's nodes"
+    def once() -> dict[str, Any]:
+        if args.recording:
+            return run_recording(args.recording, args.namespace, args.digest)
+        return run(args.seconds, not args.no_vision, args.digest)
+
+    out = min((once() for _ in range(max(1, args.repeat))),
+              key=lambda r: r["callbacks_ms_per_sim_s"])
+    what = (f"{out['robots']} robots' chains on {args.recording}" if args.recording
+            else "one robot's nodes")
+    if args.repeat > 1:
+        what += f", best of {args.repeat} runs"
     if args.json:
         print(json.dumps(out, indent=2))
         return

@@ -235,7 +235,7 @@ class ControlNode(OmniNode):
         if msg.header.frame_id != FIELD_FRAME:
             self.reject(f"pose in frame {msg.header.frame_id!r}, not {FIELD_FRAME!r}")
             out = ControlOutput((0.0, 0.0, 0.0), Status.FAULT, None, "pose in a wrong frame")
-        elif not all_finite(pose):
+        elif not (math.isfinite(pose[0]) and math.isfinite(pose[1]) and math.isfinite(pose[2])):
             self.reject("non-finite pose")
             out = ControlOutput((0.0, 0.0, 0.0), Status.FAULT, None, "non-finite pose")
         else:
@@ -245,7 +245,8 @@ class ControlNode(OmniNode):
             out = self._controller.step(pose, t)
             if out.status is Status.FAULT:
                 self.reject(out.fault)
-        cmd = MotorVoltages(voltages=list(out.u))
+        cmd = MotorVoltages()  # no arguments: OmniNode's fast constructor (fast_init)
+        cmd.voltages = list(out.u)
         cmd.header.stamp = msg.header.stamp
         cmd.header.frame_id = "base_link"
         self._pub.publish(cmd)
@@ -258,12 +259,14 @@ class ControlNode(OmniNode):
         if key == self._last_status and t - self._last_status_t < self.params["status_period"]:
             return
         self._last_status, self._last_status_t = key, t
-        status = MotionStatus(goal_id=self._goal_id, status=code, message=out.fault)
+        status = MotionStatus()
+        status.goal_id, status.status, status.message = self._goal_id, code, out.fault
         status.header.stamp = pose_msg.header.stamp
         status.header.frame_id = FIELD_FRAME
         ref = out.reference
         if ref is not None and self._pose is not None:
-            status.reference = Waypoint(x=ref.x, y=ref.y, theta=ref.theta, t=0.0)
+            wp = status.reference  # the new message's own waypoint (t = 0)
+            wp.x, wp.y, wp.theta = ref.x, ref.y, ref.theta
             status.heading_error = wrap_angle(ref.theta - self._pose[2])
             goal = self._controller.goal
             if goal is not None:

@@ -51,6 +51,7 @@ from rclpy.clock import Clock, ClockType
 from tf2_msgs.msg import TFMessage
 
 from omni_kinematics.geometry import wrap_angle
+from omni_kinematics.node import set_yaw
 from omni_localization.fusion import (
     FUSION_METHODS,
     Fusion,
@@ -65,7 +66,7 @@ from omni_runtime import qos
 from omni_runtime.convert import quaternion_to_yaw, yaw_to_quaternion
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, odom_frame, parse_robot_namespace
-from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, stamp_to_sec
 from omni_runtime.params import Param, ParameterError, section_params, section_values
 from omni_runtime.schedule import frame_due
 
@@ -207,6 +208,7 @@ class LocalizationNode(OmniNode):
         except ValueError:
             self._team, self._robot, default_odom = "", "", "odom"
         self._odom_frame = self.params["odom_frame"] or default_odom
+        self._kinds = self._object_kinds()
         self._build()
         self._fusion: Fusion | None = None
         self._odom: Pose | None = None
@@ -247,6 +249,8 @@ class LocalizationNode(OmniNode):
         except ValueError as err:
             raise ParameterError(f"{self.get_fully_qualified_name()}: {err}") from None
         self.geometry, self.localizer, self.awgn = geometry, localizer, awgn
+        g = geometry  # nothing on the carpet is further than its diagonal
+        self._reach = math.hypot(g.length + 2.0 * g.margin, g.width + 2.0 * g.margin)
         self.motion = MotionNoise(p["motion.per_metre"], p["motion.per_radian"],
                                   p["motion.xy_per_second"], p["motion.theta_per_second"])
         self.angular = AngularNoise(p["sigma_bearing"], p["sigma_elevation"], p["focus_height"])
@@ -296,7 +300,7 @@ class LocalizationNode(OmniNode):
     def _on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose
         pose = (p.position.x, p.position.y, quaternion_to_yaw(p.orientation))
-        if not all_finite(pose):
+        if not (math.isfinite(pose[0]) and math.isfinite(pose[1]) and math.isfinite(pose[2])):
             self.reject("non-finite odometry pose")
             return
         t = stamp_to_sec(msg.header.stamp)
@@ -325,9 +329,9 @@ class LocalizationNode(OmniNode):
         tw = msg.twist.twist
         th = self._fusion.pose[2]
         c, s = math.cos(th), math.sin(th)
-        if all_finite([tw.linear.x, tw.linear.y, tw.angular.z]):
-            self._velocity = (c * tw.linear.x - s * tw.linear.y,
-                              s * tw.linear.x + c * tw.linear.y, tw.angular.z)
+        vx, vy, omega = tw.linear.x, tw.linear.y, tw.angular.z
+        if math.isfinite(vx) and math.isfinite(vy) and math.isfinite(omega):
+            self._velocity = (c * vx - s * vy, s * vx + c * vy, omega)
         fused_now = self._fuse_buffered(self._odom_ns)
         if (not fused_now and self._wait_timer is not None
                 and self._timeouts_in_a_row < _SUSPEND_AFTER
@@ -433,14 +437,15 @@ class LocalizationNode(OmniNode):
         cov[_COV_INDEX] = P.ravel()  # one numpy assignment, not nine element copies
         out.covariance = cov
         out.pose.position.x, out.pose.position.y = pose[0], pose[1]
-        out.pose.orientation = yaw_to_quaternion(pose[2])
+        set_yaw(out.pose.orientation, pose[2])
 
     def _estimate(self) -> tuple[Pose, np.ndarray] | None:
         """The estimate and its covariance when they are finite; else (a filter driven to
         overflow by hostile input) it restarts from the last good pose and gives None."""
         assert self._fusion is not None
         pose, P = self._fusion.pose, self._fusion.covariance
-        if all_finite(pose) and bool(np.isfinite(P).all()):
+        if (math.isfinite(pose[0]) and math.isfinite(pose[1]) and math.isfinite(pose[2])
+                and bool(np.isfinite(P).all())):
             self._restart_pose = pose
             return pose, P
         self.reject("non-finite estimate: filter restarted from the last good pose")
@@ -468,7 +473,9 @@ class LocalizationNode(OmniNode):
             tf.transform.translation.x = x - (c * ox - s * oy)
             tf.transform.translation.y = y - (s * ox + c * oy)
             tf.transform.rotation = yaw_to_quaternion(yaw)
-            self._tf_pub.publish(TFMessage(transforms=[tf]))
+            tf_msg = TFMessage()
+            tf_msg.transforms = [tf]
+            self._tf_pub.publish(tf_msg)
 
     @staticmethod
     def _pose_confidence(P: np.ndarray) -> float:
@@ -481,46 +488,54 @@ class LocalizationNode(OmniNode):
             return
         (x, y, th), P = estimate
         conf = self._pose_confidence(P)
-        out = LocalWorld(team=self._team, robot=self._robot, pose_confidence=float(conf))
+        out = LocalWorld()  # no arguments: OmniNode's fast constructor (fast_init)
+        out.team, out.robot, out.pose_confidence = self._team, self._robot, float(conf)
         self._fill_pose(out.pose, *estimate)
         out.header.stamp = obs.header.stamp
         out.header.frame_id = FIELD_FRAME
         out.velocity.linear.x, out.velocity.linear.y = self._velocity[:2]
         out.velocity.angular.z = self._velocity[2]
         ball: WorldObject | None = None
-        g = self.geometry  # nothing on the carpet is further than its diagonal
-        reach = math.hypot(g.length + 2.0 * g.margin, g.width + 2.0 * g.margin)
-        p_xy = P[:2, :2].tolist()
+        reach, kinds, radius = self._reach, self._kinds, self.params["obstacle_radius"]
+        ball_z = self.geometry.ball_radius
+        (p00, p01), (p10, p11) = P[:2, :2].tolist()
+        sigma_th = math.hypot(self.angular.sigma_bearing, math.sqrt(max(0.0, P[2, 2])))
+        isfinite, stamp = math.isfinite, obs.header.stamp
         for o in obs.objects:
             if not o.has_distance:
                 continue
-            if not (all_finite([o.bearing, o.distance]) and abs(o.bearing) <= math.pi + 1e-9
-                    and 0.0 <= o.distance <= reach):
+            bearing, dist = o.bearing, o.distance
+            if not (isfinite(bearing) and isfinite(dist) and abs(bearing) <= math.pi + 1e-9
+                    and 0.0 <= dist <= reach):
                 self.reject("object with a non-finite or impossible bearing or distance")
                 continue
-            kind = self._object_kind(o.kind)
+            kind = kinds.get(o.kind)
             if kind is None:
                 self.reject(f"object kind {o.kind} is not BALL .. OBSTACLE (0-3)")
                 continue
-            d = o.distance + (0.0 if kind == WorldObject.BALL else self.params["obstacle_radius"])
-            a = th + o.bearing
-            u = (math.cos(a), math.sin(a))
-            w = WorldObject(kind=kind, confidence=float(max(0.0, min(1.0, o.confidence)) * conf),
-                            last_seen=obs.header.stamp)
-            w.position.x, w.position.y = x + d * u[0], y + d * u[1]
-            w.position.z = self.geometry.ball_radius if kind == WorldObject.BALL else 0.0
-            sr = self.angular.distance_sigma(o.distance)
-            st = d * math.hypot(self.angular.sigma_bearing, math.sqrt(max(0.0, P[2, 2])))
+            is_ball = kind == WorldObject.BALL
+            d = dist + (0.0 if is_ball else radius)
+            a = th + bearing
+            ux, uy = math.cos(a), math.sin(a)
+            px, py = x + d * ux, y + d * uy
+            sr = self.angular.distance_sigma(dist)
+            st = d * sigma_th
             # sr^2 u u^T + st^2 v v^T + P_xy, v = u turned by 90 deg (range and bearing noise),
             # element by element: the same floating-point operations as numpy's outer products
             a, b = sr * sr, st * st
-            v = (-u[1], u[0])
-            w.covariance = [a * (u[i] * u[j]) + b * (v[i] * v[j]) + p_xy[i][j]
-                            for i in (0, 1) for j in (0, 1)]
-            if not all_finite([w.position.x, w.position.y, *w.covariance]):
+            vx, vy = -uy, ux
+            cov = [a * (ux * ux) + b * (vx * vx) + p00, a * (ux * uy) + b * (vx * vy) + p01,
+                   a * (uy * ux) + b * (vy * vx) + p10, a * (uy * uy) + b * (vy * vy) + p11]
+            if not (isfinite(px) and isfinite(py) and isfinite(cov[0]) and isfinite(cov[1])
+                    and isfinite(cov[2]) and isfinite(cov[3])):
                 self.reject("object sighting with a non-finite position or covariance")
                 continue
-            if kind == WorldObject.BALL:
+            w = WorldObject()
+            w.kind, w.last_seen, w.covariance = kind, stamp, cov
+            w.confidence = float(max(0.0, min(1.0, o.confidence)) * conf)
+            w.position.x, w.position.y = px, py
+            w.position.z = ball_z if is_ball else 0.0
+            if is_ball:
                 if ball is None or w.confidence > ball.confidence:
                     ball = w
             else:
@@ -529,14 +544,14 @@ class LocalizationNode(OmniNode):
             out.ball, out.ball_visible = ball, True
         self._world_pub.publish(out)
 
-    def _object_kind(self, kind: int) -> int | None:
-        if kind == ObjectObservation.BALL:
-            return WorldObject.BALL
-        if kind == ObjectObservation.OBSTACLE:
-            return WorldObject.UNKNOWN
-        if kind in (ObjectObservation.ROBOT_CYAN, ObjectObservation.ROBOT_MAGENTA):
-            colour = "cyan" if kind == ObjectObservation.ROBOT_CYAN else "magenta"
+    def _object_kinds(self) -> dict[int, int]:
+        """ObjectObservation kind -> WorldObject kind; the robots' colours by this node's team
+        (UNKNOWN outside a team namespace)."""
+        def robot(colour: str) -> int:
             if not self._team:
                 return WorldObject.UNKNOWN
             return WorldObject.TEAMMATE if colour == self._team else WorldObject.OPPONENT
-        return None
+        return {ObjectObservation.BALL: WorldObject.BALL,
+                ObjectObservation.OBSTACLE: WorldObject.UNKNOWN,
+                ObjectObservation.ROBOT_CYAN: robot("cyan"),
+                ObjectObservation.ROBOT_MAGENTA: robot("magenta")}
