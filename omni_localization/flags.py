@@ -93,15 +93,29 @@ def quadrant(sightings: Sightings, memory: Pose, geometry: FieldGeometry) -> tup
 
 def flag_of_quadrant(q: tuple[int, int], geometry: FieldGeometry) -> Flag:
     """The corner flag of quadrant ``q``."""
-    for f in geometry.flags():
+    for f in corner_flags(geometry):
         if (f.x > 0) == (q[0] > 0) and (f.y > 0) == (q[1] > 0):
             return f
     raise AssertionError("FieldGeometry.flags() lacks a corner")
 
 
+_last_flags: tuple[FieldGeometry | None, tuple[Flag, ...]] = (None, ())
+
+
+def corner_flags(geometry: FieldGeometry) -> tuple[Flag, ...]:
+    """``geometry.flags()``, kept for the last geometry asked about (the localizer asks for
+    every flag sighting and every image with the same one; the flags are immutable)."""
+    global _last_flags
+    last, flags = _last_flags
+    if last is not geometry:
+        flags = geometry.flags()
+        _last_flags = (geometry, flags)
+    return flags
+
+
 def nearest_flag_distance(x: float, y: float, geometry: FieldGeometry) -> float:
     """Distance from (x, y) to the nearest corner flag, m (the radius of Fig. 13's rings)."""
-    return min(math.hypot(f.x - x, f.y - y) for f in geometry.flags())
+    return min(math.hypot(f.x - x, f.y - y) for f in corner_flags(geometry))
 
 
 def _same_end(s: FlagSighting, flag: Flag) -> bool:
@@ -122,7 +136,7 @@ def flag_possible(s: FlagSighting, heading: float, geometry: FieldGeometry,
     if s.distance is None:
         return True
     margin = geometry.margin if margin is None else margin
-    for flag in geometry.flags():
+    for flag in corner_flags(geometry):
         if _same_end(s, flag):
             p = flag_position((flag.x, flag.y), s.bearing, s.distance, heading)
             if geometry.inside(*p, margin):

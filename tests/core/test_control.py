@@ -542,3 +542,15 @@ def test_a_goal_replacing_a_moving_one_continues_at_speed() -> None:
     out = c.step((plant.x, plant.y, plant.theta), t)
     assert out.reference is not None
     assert math.hypot(out.reference.vx, out.reference.vy) > 0.8 * speed  # not from rest
+
+
+def test_point_goal_keeps_its_polyline_only_for_the_same_origin() -> None:
+    goal = PointGoal(target=(2.0, 1.0), heading=Heading.fixed(0.5))
+    a = goal.reference(0.7, (0.0, 0.0, 0.0))
+    assert goal.reference(0.7, (0.0, 0.0, 0.0)) == a
+    assert goal.polyline((0.0, 0.0, 0.0)) is goal.polyline((0.0, 0.0, 1.0))  # heading unused
+    moved = goal.reference(0.7, (1.0, -1.0, 0.0))  # another start: another line
+    assert (moved.x, moved.y) != (a.x, a.y)
+    assert goal.polyline((1.0, -1.0, 0.0))[0][0] == (1.0, -1.0)
+    assert goal.reference(0.7, (0.0, 0.0, 0.0)) == a
+    assert goal == PointGoal(target=(2.0, 1.0), heading=Heading.fixed(0.5))  # fields only

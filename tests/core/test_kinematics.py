@@ -14,6 +14,7 @@ from omni_kinematics.dynamics import OmniDynamics, force_matrix
 from omni_kinematics.geometry import (
     RobotParams,
     body_velocity,
+    drive_direction_rows,
     drive_directions,
     wheel_angles,
     wheel_matrix,
@@ -528,3 +529,24 @@ def test_odometry_reset_keeps_latch() -> None:
     assert odo.update((3.0, -1.0, 0.5)) == pytest.approx((5.0, -2.0, 4.0 - 2.0 * math.pi))
     with pytest.raises(ValueError, match="finite"):
         odo.reset(math.nan, 0.0, 0.0)
+
+
+def test_drive_direction_rows_are_drive_directions_as_floats() -> None:
+    rng = np.random.default_rng(3)
+    for theta in [0.0, -0.0, math.pi, -math.pi, *rng.uniform(-10.0, 10.0, 200)]:
+        for offset in (0.0, math.pi / 3.0):
+            rows = drive_direction_rows(float(theta), offset)
+            assert all(type(v) is float for row in rows for v in row)
+            assert np.array(rows).tobytes() == drive_directions(float(theta), offset).tobytes()
+
+
+def test_set_yaw_gives_yaw_to_quaternions_values() -> None:
+    from geometry_msgs.msg import Quaternion
+
+    from omni_kinematics.node import set_yaw
+    from omni_runtime.convert import yaw_to_quaternion
+
+    for yaw in (0.0, 0.3, -2.9, math.pi, -math.pi, 7.0):
+        q = Quaternion()
+        set_yaw(q, yaw)
+        assert q == yaw_to_quaternion(yaw)

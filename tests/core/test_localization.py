@@ -35,6 +35,7 @@ from omni_localization.flags import (
 )
 from omni_localization.fusion import (
     EkfFusion,
+    MotionNoise,
     WeightedFusion,
     apply_increment,
     make_fusion,
@@ -534,6 +535,97 @@ def test_ekf_heading_stays_continuous_across_pi() -> None:
     assert f.rejected == 0
 
 
+class _FilterpyPoseEkf:
+    """The EKF as it was written on filterpy's ``ExtendedKalmanFilter`` (the reference that
+    :class:`EkfFusion`, which writes the same steps out, must match to the bit)."""
+
+    def __init__(self, pose: tuple[float, float, float], sigma_xy: float, sigma_theta: float,
+                 gate: float, reset_after: int) -> None:
+        from filterpy.kalman import ExtendedKalmanFilter
+
+        class Ekf(ExtendedKalmanFilter):
+            x: np.ndarray
+
+            def predict_x(self, u: np.ndarray | int = 0) -> None:
+                if isinstance(u, np.ndarray):
+                    x = apply_increment((float(self.x[0, 0]), float(self.x[1, 0]),
+                                         float(self.x[2, 0])), (float(u[0]), float(u[1]),
+                                                                float(u[2])))
+                    self.x = np.array([[x[0]], [x[1]], [x[2]]])
+
+        self.ekf = Ekf(dim_x=3, dim_z=3)
+        self.ekf.x = np.array([[pose[0]], [pose[1]], [wrap_angle(pose[2])]])
+        self.ekf.P = np.diag([sigma_xy ** 2, sigma_xy ** 2, sigma_theta ** 2])
+        self.gate, self.reset_after, self.in_a_row = gate, reset_after, 0
+        self.motion, self.noise = MotionNoise(), AwgnNoise()
+
+    @staticmethod
+    def residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        y = a - b
+        y[2, 0] = wrap_angle(float(y[2, 0]))
+        return y
+
+    def predict(self, inc: tuple[float, float, float], dt: float) -> None:
+        th = float(self.ekf.x[2, 0])
+        c, s = math.cos(th), math.sin(th)
+        F = np.eye(3)
+        F[0, 2] = -s * inc[0] - c * inc[1]
+        F[1, 2] = c * inc[0] - s * inc[1]
+        self.ekf.F, self.ekf.Q = F, self.motion.covariance(inc, dt)
+        self.ekf.predict(u=np.array(inc, dtype=float))
+
+    def update(self, fix: Fix) -> bool:
+        z = np.array([[fix.x], [fix.y], [fix.theta]])
+        R = self.noise.covariance() + fix.covariance
+        y = self.residual(z, self.ekf.x)
+        d2 = float((y.T @ np.linalg.solve(self.ekf.P + R, y))[0, 0])
+        if not math.sqrt(max(0.0, d2)) <= self.gate:
+            self.in_a_row += 1
+            if self.reset_after > 0 and self.in_a_row >= self.reset_after:
+                self.ekf.x, self.ekf.P, self.in_a_row = z.copy(), R.copy(), 0
+            return False
+        self.in_a_row = 0
+        self.ekf.update(z, HJacobian=lambda _x: np.eye(3), Hx=lambda x: x, R=R,
+                        residual=self.residual)
+        self.ekf.x[2, 0] = wrap_angle(float(self.ekf.x[2, 0]))
+        self.ekf.P = 0.5 * (self.ekf.P + self.ekf.P.T)
+        return True
+
+
+def test_ekf_matches_filterpys_extended_kalman_filter_bit_for_bit() -> None:
+    """EkfFusion writes filterpy's steps out with the same numpy and scipy calls: the same
+    poses and covariances to the bit, fixes accepted, gated and restarting the filter."""
+    rng = np.random.default_rng(11)
+    gated = 0
+    for run in range(6):
+        pose = (float(rng.uniform(-4, 4)), float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)))
+        sigma_xy, sigma_th = [(0.01, 0.01), (0.1, 0.05), (1.0, 0.5)][run % 3]
+        reset_after = (0, 3, 30)[run % 3]
+        ours = EkfFusion(pose, initial_sigma_xy=sigma_xy, initial_sigma_theta=sigma_th,
+                         gate=4.0, reset_after=reset_after)
+        ref = _FilterpyPoseEkf(pose, sigma_xy, sigma_th, 4.0, reset_after)
+        for k in range(150):
+            inc = (float(rng.normal(0, 0.01)), float(rng.normal(0, 0.01)),
+                   float(rng.normal(0, 0.03)))
+            dt = (0.01, 0.0, 0.02)[k % 3]
+            ours.predict(inc, dt)
+            ref.predict(inc, dt)
+            if k % 3 == 0:
+                x, y, th = ours.pose
+                off = 2.0 if rng.random() < 0.15 else 0.05  # some beyond the gate
+                cov = np.diag(rng.uniform(1e-5, 1e-2, 3))
+                cov[0, 1] = cov[1, 0] = float(rng.uniform(-1e-6, 1e-6))
+                fix = _fix(x + rng.normal(0, off), y + rng.normal(0, 0.05),
+                           wrap_angle(th + rng.normal(0, 0.05)), cov)
+                accepted = ours.update(fix)
+                assert accepted == ref.update(fix)
+                gated += not accepted
+            e = ref.ekf.x
+            assert ours.pose == (float(e[0, 0]), float(e[1, 0]), float(e[2, 0]))
+            assert ours.covariance.tobytes() == np.asarray(ref.ekf.P, dtype=float).tobytes()
+    assert gated > 5  # the gate and the restarts were taken too
+
+
 def test_make_fusion_refuses_an_unknown_method() -> None:
     assert isinstance(make_fusion("eq41", (0.0, 0.0, 0.0)), WeightedFusion)
     assert isinstance(make_fusion("ekf", (0.0, 0.0, 0.0)), EkfFusion)
@@ -567,3 +659,13 @@ def test_angular_noise_relabels_posts_and_models_distance() -> None:
             assert 0.0 < wrap_angle(g.left - g.right) < math.pi
     d = 2.0
     assert noise.distance_sigma(d) == pytest.approx((0.65 ** 2 + d * d) / 0.65 * math.radians(0.5))
+
+
+def test_corner_flags_follow_the_geometry_asked_about() -> None:
+    from omni_localization.flags import corner_flags
+
+    small, big = FieldGeometry(), FieldGeometry(length=14.0, width=9.0)
+    assert corner_flags(small) == small.flags()
+    assert corner_flags(big) == big.flags() != small.flags()
+    assert corner_flags(small) == small.flags()
+    assert nearest_flag_distance(0.0, 0.0, big) > nearest_flag_distance(0.0, 0.0, small)
