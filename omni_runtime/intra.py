@@ -178,13 +178,20 @@ class IntraPublisher(Publisher):
             tap.add_endpoint(self, self._topic, node_name)
 
     def publish(self, msg: Any) -> None:
+        """``msg``: a message of the publisher's type, or, where the process has no
+        intra-process delivery, its CDR bytes (as rclpy's publishers take them)."""
         intra, tap = self.intra, self.tap
         if intra is None and tap is None:
             super().publish(msg)
             return
+        self._sequence += 1
+        if isinstance(msg, bytes) and intra is None:
+            if tap is not None and self._topic in tap.wanted:
+                tap.keep(self._topic, msg, self._sequence)
+            super().publish(msg)
+            return
         if not isinstance(msg, self.msg_type):  # type: ignore[arg-type]
             raise TypeError(f"Expected {self.msg_type}, got {type(msg)}")
-        self._sequence += 1
         out = msg
         if tap is not None and self._topic in tap.wanted:
             out = serialize_message(msg)  # once: DDS below takes the same bytes

@@ -242,8 +242,8 @@ class SimBridgeNode(BridgeNode):
         self._marker_ids = {ns: i for i, ns in enumerate(self.namespaces)}
         # serialized encoder and camera messages (module docstring), unless a publisher also
         # hands its messages to subscriptions in this process (intra-process delivery)
-        self._serialized = not any(isinstance(pub, IntraPublisher) for pub in (
-            *self._joints.values(), *self._images.values()))
+        self._serialized = not any(isinstance(pub, IntraPublisher) and pub.intra is not None
+                                   for pub in (*self._joints.values(), *self._images.values()))
         size = p["camera_size"]
         self._heads = {ns: (joint_state_head(f"{key}/base_link"),
                             image_head(f"{key}/base_link", size, size))
