@@ -1,15 +1,21 @@
 """The recorder: every topic (or a selection) into one MCAP file (DESIGN.md "Recording").
 
 ``RecorderNode`` ("recorder" in the registry) discovers the graph's topics every
-``discovery_period`` seconds and subscribes to each new one it is to record, raw (the CDR bytes
-as they travelled), with a QoS every publisher matches: reliable if all of them offer reliable,
-transient local if all of them are latched (so a latched value published before the recorder
-joined is recorded too), a deep queue so a busy moment loses nothing. The file is written by
+``discovery_period`` seconds. A new topic to record whose every publisher is served by a process's
+tap (:mod:`omni_runtime.tap`: what the processes of the stack publish, sent to the recorder in
+batches) is taken from the taps: the recorder asks for it in its request, and writes the batches'
+messages, each with the wall-clock time its publisher sent it as ``log_time``. While a
+publisher's process has a tap that has not named it yet (the node is still being made), the topic
+waits (``tap_wait``). Any other topic is subscribed to, raw (the CDR bytes as they travelled),
+with a QoS every publisher matches: reliable if all of them offer reliable, transient local if
+all of them are latched (so a latched value published before the recorder joined is recorded
+too), a deep queue so a busy moment loses nothing. The file is written by
 :class:`omni_bringup.mcap_io.McapWriter` in the ros2 profile; its docstring says what the file
-holds. Times: ``log_time`` is the DDS reception time of the message (rmw's received timestamp,
-system clock, taken when the sample reached the recorder's reader, not when the recorder got to
-it, so the order of topics in a lockstep run is kept); ``publish_time`` is the message's
-``header.stamp`` when its type starts with a Header (a Clock: its time), else the log time.
+holds. Times on a subscribed topic: ``log_time`` is the DDS reception time of the message
+(rmw's received timestamp, system clock, taken when the sample reached the recorder's reader,
+not when the recorder got to it, so the order of topics in a lockstep run is kept);
+``publish_time`` is the message's ``header.stamp`` when its type starts with a Header (a Clock:
+its time), else the log time.
 
 Messages are taken in rounds every ``batch_period`` (200 ms): a wake-up per message would cost a
 wait set of every recorded topic per message (a 4v4 game: 134 topics, about 6700 messages per sim
@@ -18,8 +24,14 @@ one process, rounds of 65 messages cost ~2.4 us per message more than rounds of 
 against 200 ms of a match); the log times are the DDS reception times, so they do not change,
 and a topic's queue (``queue_depth``) holds 5000 Hz of it between two rounds.
 
+A tapped topic that gets a publisher no tap serves goes over to a subscription: the batches'
+messages of it published before that moment are still written, none after, so nothing is
+recorded twice (what that publisher sent before the subscription matched is lost, as for any
+topic discovered late).
+
 SIGINT/SIGTERM (the process runner takes what arrived, then destroys the node) write the
-summary and the footer. A chunk
+summary and the footer; the launcher stops the recorder's process after the others, so their
+taps' last batches are in the file. A chunk
 is closed and pushed to the operating system when it holds ``chunk_size`` bytes or is
 ``flush_period`` seconds old, so after a SIGKILL every chunk but the open one reads back: with
 the defaults a killed recording loses at most its last second.
