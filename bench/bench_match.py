@@ -199,7 +199,7 @@ class SimTimeProbe:
 
 def _kind(group: str, grouping: str) -> str:
     """The process kind a group belongs to, for the per-kind sums."""
-    if group in (OBSERVER, BENCH, "sim", "other"):
+    if group in (OBSERVER, BENCH, "sim", "recorder", "other"):
         return group
     if grouping == "per-node":
         return group.rsplit("/", 1)[-1]  # cyan/r1/vision -> vision
@@ -216,14 +216,14 @@ def _per_kind(cpu: dict[str, float], grouping: str, sim: float) -> dict[str, flo
 
 
 def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: float,
-          warmup: float) -> dict[str, Any]:
+          warmup: float, record: str | None = None) -> dict[str, Any]:
     from omni_bringup.match import play
 
     load_start = os.getloadavg()
     with ProcessSampler(interval=interval) as sampler:
         probe = SimTimeProbe(sampler)
         game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
-                    opponent="baseline", on_state=probe)
+                    opponent="baseline", on_state=probe, record=record)
         final = sampler.sample(full=True)
     sim = max(game["sim_seconds"], 1e-3)
     snaps = [s for s in probe.snapshots if s[0] >= warmup]
@@ -280,6 +280,8 @@ def main() -> int:
     parser.add_argument("--interval", type=float, default=0.25, help="/proc sampling, s")
     parser.add_argument("--warmup", type=float, default=2.0,
                         help="sim seconds left out of the steady figures")
+    parser.add_argument("--record", metavar="FILE.mcap",
+                        help="record the match (the recorder's process is a kind of its own)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if not 0 <= args.domain_id <= 101:
@@ -287,7 +289,7 @@ def main() -> int:
     results = []
     for grouping in args.grouping:
         r = bench(grouping, args.duration, args.seed, args.domain_id, args.interval,
-                  args.warmup)
+                  args.warmup, args.record)
         results.append(r)
         if not args.json:
             _print(r)
