@@ -20,7 +20,7 @@ boundary between rows, an object's lowest pixel its smallest column; the masked 
 corners are never looked at. The detector classifies the image and unwarps the class bits (the
 same grid as classifying the unwarped image, since the sampling is nearest-neighbour, and
 cheaper: the image has fewer pixels than the grid samples). The grid rows wrap at the bearing
--pi = pi: :func:`circular_runs` and :func:`blobs` join across it.
+-pi = pi: :func:`circular_runs` and :func:`blobs_in_box` join across it.
 """
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ __all__ = [
     "LabelBox",
     "PixelOrder",
     "PolarSampler",
-    "blobs",
     "blobs_in_box",
     "circular_runs",
 ]
@@ -330,17 +329,6 @@ class Blob:
         return (self.row0 + np.arange(self.nrows)) % total
 
 
-def blobs(mask: np.ndarray, min_area: int = 1, max_count: int = 64
-          ) -> tuple[list[Blob], np.ndarray]:
-    """8-connected regions of a polar mask (nonzero = in), joined across the row seam, with at
-    least ``min_area`` samples; at most ``max_count``, the largest first. Returns them and the
-    label image (``cv2.connectedComponentsWithStats``'s)."""
-    found, box = blobs_in_box(mask, min_area, max_count)
-    labels = np.zeros(mask.shape, np.int32)
-    labels[box.y0:box.y0 + box.labels.shape[0], box.x0:box.x0 + box.labels.shape[1]] = box.labels
-    return found, labels
-
-
 @dataclass(frozen=True)
 class LabelBox:
     """The label image of :func:`blobs_in_box`: ``labels`` covers the grid's rows
@@ -365,7 +353,9 @@ class LabelBox:
 
 def blobs_in_box(mask: np.ndarray, min_area: int = 1, max_count: int = 64
                  ) -> tuple[list[Blob], LabelBox]:
-    """:func:`blobs`, with the label image of the mask's bounding box only (no grid-sized label
+    """8-connected regions of a polar mask (nonzero = in), joined across the row seam, with at
+    least ``min_area`` samples; at most ``max_count``, the largest first; and the labels
+    (``cv2.connectedComponentsWithStats``'s) of the mask's bounding box only (no grid-sized label
     image is filled: the masks are sparse).
 
     Labelled within the bounding box of the mask, widened to even rows and columns: the

@@ -29,7 +29,6 @@ from omni_vision.segmentation import (
     HsvBox,
     PixelOrder,
     PolarSampler,
-    blobs,
     blobs_in_box,
     circular_runs,
 )
@@ -168,26 +167,29 @@ def test_circular_runs_and_blobs_join_across_the_seam() -> None:
     mask[0:3, 4:6] = 1
     mask[17:20, 5:7] = 1  # touches row 0's region across the seam
     mask[8:10, 1:3] = 1
-    found, _ = blobs(mask)
+    found, _ = blobs_in_box(mask)
     assert len(found) == 2
     seam = found[0]
     assert (seam.row0, seam.nrows, seam.col0, seam.col1, seam.area) == (17, 6, 4, 6, 12)
     assert seam.rows(20).tolist() == [17, 18, 19, 0, 1, 2]
-    assert blobs(np.zeros((5, 5), np.uint8))[0] == []
+    assert blobs_in_box(np.zeros((5, 5), np.uint8))[0] == []
 
 
 def test_blobs_label_in_the_bounding_box_as_on_the_whole_grid() -> None:
-    """blobs labels only the mask's bounding box (widened to even rows and columns, for BBDT's
-    2 x 2 blocks): its labels must be those of labelling the whole grid, numbers included."""
+    """blobs_in_box labels only the mask's bounding box (widened to even rows and columns, for
+    BBDT's 2 x 2 blocks): its labels must be those of labelling the whole grid, numbers
+    included, and none outside the box."""
     rng = np.random.default_rng(3)
     for _ in range(300):
         r, c = int(rng.integers(3, 50)), int(rng.integers(3, 40))
         mask = (rng.random((r, c)) < 0.03).astype(np.uint8)
         y0, x0 = int(rng.integers(0, r)), int(rng.integers(0, c))
         mask[y0:y0 + int(rng.integers(1, 9)), x0:x0 + int(rng.integers(1, 9))] = 1
-        _, labels = blobs(mask)
+        _, box = blobs_in_box(mask)
         _, whole = cv2.connectedComponentsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
-        assert (labels == whole).all()
+        assert all(box.at(i, j) == whole[i, j] for i in range(r) for j in range(c))
+        assert (box.window(whole) == box.labels).all()
+        assert int((whole != 0).sum()) == int((box.labels != 0).sum())  # none outside it
 
 
 
@@ -220,21 +222,7 @@ def test_circular_runs_match_a_walk_round_the_ring() -> None:
             assert circular_runs(flags) == _runs_by_walking(flags), flags.astype(int)
 
 
-def test_blobs_in_box_are_blobs_and_its_box_holds_their_labels() -> None:
-    """blobs_in_box gives blobs' regions, and its LabelBox reads the labels of the grid-sized
-    image blobs returns (at() of every sample, window() of a grid), seam joins included."""
-    rng = np.random.default_rng(8)
-    for _ in range(200):
-        r, c = int(rng.integers(4, 40)), int(rng.integers(4, 30))
-        mask = (rng.random((r, c)) < 0.05).astype(np.uint8)
-        mask[0, int(rng.integers(0, c))] = mask[r - 1, int(rng.integers(0, c))] = 1  # seam
-        found, labels = blobs(mask, 1, 8)
-        in_box, box = blobs_in_box(mask, 1, 8)
-        assert in_box == found
-        assert all(box.at(i, j) == labels[i, j] for i in range(r) for j in range(c))
-        window = box.window(labels)
-        assert window.shape == box.labels.shape and (window == box.labels).all()
-        assert int((labels != 0).sum()) == int((box.labels != 0).sum())  # none outside the box
+def test_blobs_in_box_of_an_empty_mask() -> None:
     empty, box = blobs_in_box(np.zeros((6, 6), np.uint8))
     assert empty == [] and box.at(2, 2) == 0
 
