@@ -40,6 +40,7 @@ import weakref
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -54,6 +55,8 @@ ENDPOINTS_TOPIC = PREFIX + "endpoints"
 REQUEST_TOPIC = PREFIX + "request"
 PERIOD = 0.1
 """Wall seconds between two batches of a process."""
+CLOSE_WAIT = 2.0
+"""Wall seconds a stopping process waits for its last batch to be acknowledged."""
 REQUEST_TIMEOUT = 3.0
 """A recorder's request not renewed for this many wall seconds is dropped."""
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
@@ -214,8 +217,13 @@ class Tap:
         self._topics, self._times, self._sequences, self._data = [], [], [], []
 
     def close(self) -> None:
-        """The last batch (the process's nodes are being destroyed)."""
+        """The last batch (the process's nodes are being destroyed), and up to
+        :data:`CLOSE_WAIT` for the recorders to acknowledge it: a batch still unread when its
+        writer's process ends was seen lost (the last 9 of 300 messages in test_tap)."""
         if self._node is not None and self._data and self._node.context.ok():
+            pub = self._pub
             self.flush()
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=CLOSE_WAIT))
         self._pub = None
         self._node = None

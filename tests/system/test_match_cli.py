@@ -40,13 +40,16 @@ def omni_match(*args: str, timeout: float = 600.0) -> subprocess.CompletedProces
 
 @pytest.mark.timeout(620)  # ~35 s on a quiet 2-core machine; a loaded one is 10x slower
 def test_a_short_match_prints_its_json_summary_and_writes_the_report(tmp_path):
-    proc = omni_match("--duration", "4", "--seed", "3", "--magenta", "baseline", "--json",
+    # 6 s: the kick-off comes at 1.0-1.5 s (the referee waits while a defender is still in the
+    # centre circle, which depends on when the first role assignment arrives), and the taker
+    # must reach the ball in play; with 4 s it had not in 2 of 8 runs
+    proc = omni_match("--duration", "6", "--seed", "3", "--magenta", "baseline", "--json",
                       "--out", str(tmp_path), "--domain-id", str(domain_for_test()),
                       "--timeout", "560")
     assert proc.returncode == 0, proc.stderr[-3000:]
     game = json.loads(proc.stdout)  # nothing but the JSON on stdout
     assert not game["timed_out"]
-    assert game["sim_seconds"] >= 4.0
+    assert game["sim_seconds"] >= 6.0
     assert set(game["score"]) == {"cyan", "magenta"}
     assert all(isinstance(v, int) and v >= 0 for v in game["score"].values())
     assert (game["cyan"], game["opponent"], game["seed"]) == ("full", "baseline", 3)
