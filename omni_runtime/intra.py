@@ -184,17 +184,14 @@ class IntraPublisher(Publisher):
         if intra is None and tap is None:
             super().publish(msg)
             return
-        self._sequence += 1
-        if isinstance(msg, bytes) and intra is None:
-            if tap is not None and self._topic in tap.wanted:
-                tap.keep(self._topic, msg, self._sequence)
-            super().publish(msg)
-            return
-        if not isinstance(msg, self.msg_type):  # type: ignore[arg-type]
+        raw = intra is None and isinstance(msg, bytes)
+        if not raw and not isinstance(msg, self.msg_type):  # type: ignore[arg-type]
             raise TypeError(f"Expected {self.msg_type}, got {type(msg)}")
+        self._sequence += 1
         out = msg
         if tap is not None and self._topic in tap.wanted:
-            out = serialize_message(msg)  # once: DDS below takes the same bytes
+            if not raw:
+                out = serialize_message(msg)  # once: DDS below takes the same bytes
             tap.keep(self._topic, out, self._sequence)
         if intra is None:
             super().publish(out)
