@@ -442,8 +442,8 @@ class _Taps:
             return
         start = self._recheck_at % len(topics)
         self._recheck_at = start + RECHECKED
-        for topic, (cid, type_name, offered, publishers) in (topics + topics)[
-                start:start + min(RECHECKED, len(topics))]:
+        for k in range(min(RECHECKED, len(topics))):
+            topic, (cid, type_name, offered, publishers) = topics[(start + k) % len(topics)]
             count = self.node.count_publishers(topic)
             if count == publishers:
                 continue
@@ -474,9 +474,9 @@ class _Taps:
 
     def on_endpoints(self, msg: Any) -> None:
         """A tap's list of the publishers it serves."""
-        self.sources[str(msg.source).rpartition("/")[2]] = (Counter(str(e) for e in msg.endpoints),
-                                         {str(n) for n in msg.nodes},
-                                         {str(n) for n in msg.pending})
+        participant = str(msg.source).rpartition("/")[2]
+        self.sources[participant] = (Counter(str(e) for e in msg.endpoints),
+                                     {str(n) for n in msg.nodes}, {str(n) for n in msg.pending})
         if self.first_seen:
             self.node.discover()  # topics waiting for these endpoints
 

@@ -105,7 +105,7 @@ class Tap:
         self._requests: dict[str, tuple[float, frozenset[str]]] = {}
         self._endpoints: dict[int, str] = {}  # id(publisher) -> "topic node"
         self._nodes: dict[str, bool] = {}  # fully qualified name -> made
-        self._announced: tuple[list[str], dict[str, bool]] | None = None  # what was last sent
+        self._changed = True  # endpoints or nodes changed since they were last announced
         self._topics: list[str] = []
         self._times: list[int] = []
         self._sequences: list[int] = []
@@ -136,33 +136,36 @@ class Tap:
 
     def add_endpoint(self, publisher: Any, topic: str, node_name: str) -> None:
         self._endpoints[id(publisher)] = f"{topic} {node_name}"
+        self._changed = True
 
     def remove_endpoint(self, publisher: Any) -> None:
-        self._endpoints.pop(id(publisher), None)
+        if self._endpoints.pop(id(publisher), None) is not None:
+            self._changed = True
 
     def node_started(self, name: str) -> None:
         """Node ``name`` is being made (``OmniNode``, before its own publishers): a recorder
         waits for its endpoints."""
         self._nodes[name] = False
+        self._changed = True
         self.announce()
 
     def node_made(self, name: str) -> None:
         """Node ``name`` is made (``run_nodes``): its endpoints are all known."""
         self._nodes[name] = True
+        self._changed = True
         self.announce()
 
     def announce(self) -> None:
         """Latch the endpoints and the nodes when they changed (sent before the executor
         spins: a recorder learns them as soon as it matches)."""
-        state = (sorted(self._endpoints.values()), dict(self._nodes))
-        if self._node is None or state == self._announced:
+        if self._node is None or not self._changed:
             return
-        self._announced = state
+        self._changed = False
         self._seq += 1
         self._endpoints_pub.publish(self._batch_type(
-            source=self.source, seq=self._seq, endpoints=state[0],
-            nodes=sorted(n for n, made in state[1].items() if made),
-            pending=sorted(n for n, made in state[1].items() if not made)))
+            source=self.source, seq=self._seq, endpoints=sorted(self._endpoints.values()),
+            nodes=sorted(n for n, made in self._nodes.items() if made),
+            pending=sorted(n for n, made in self._nodes.items() if not made)))
 
     def keep(self, topic: str, data: bytes, sequence: int) -> None:
         """One published message of a wanted topic (its CDR bytes)."""
