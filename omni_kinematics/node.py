@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from geometry_msgs.msg import Quaternion, TransformStamped
+from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
@@ -21,11 +21,12 @@ from tf2_msgs.msg import TFMessage
 from omni_kinematics.geometry import RobotParams, wrap_angle
 from omni_kinematics.odometry import PassiveOdometry
 from omni_runtime import qos
+from omni_runtime.convert import set_yaw
 from omni_runtime.names import base_frame, odom_frame, parse_robot_namespace
 from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
 from omni_runtime.params import Param, section_params, section_values
 
-__all__ = ["ROBOT_PARAMS", "OdometryNode", "robot_params_from", "set_yaw"]
+__all__ = ["ROBOT_PARAMS", "OdometryNode", "robot_params_from"]
 
 _ROBOT_LIMITS: dict[str, tuple[float, float, str]] = {
     "L": (0.05, 0.5, "drive-wheel distance from the centre of mass, m (eq. 2)"),
@@ -42,14 +43,6 @@ _ROBOT_LIMITS: dict[str, tuple[float, float, str]] = {
 
 #: ``robot.*`` parameters shared by every node that needs the robot's physics.
 ROBOT_PARAMS: tuple[Param, ...] = section_params("robot", RobotParams(), _ROBOT_LIMITS)
-
-
-def set_yaw(q: Quaternion, yaw: float) -> None:
-    """A new message's own identity quaternion turned into a rotation about +z by ``yaw`` rad:
-    the values of :func:`omni_runtime.convert.yaw_to_quaternion`, without building a second
-    Quaternion for the message to copy."""
-    q.z = math.sin(yaw / 2.0)
-    q.w = math.cos(yaw / 2.0)
 
 
 def robot_params_from(params: dict[str, Any]) -> RobotParams:

@@ -51,7 +51,6 @@ from rclpy.clock import Clock, ClockType
 from tf2_msgs.msg import TFMessage
 
 from omni_kinematics.geometry import wrap_angle
-from omni_kinematics.node import set_yaw
 from omni_localization.fusion import (
     FUSION_METHODS,
     Fusion,
@@ -63,7 +62,7 @@ from omni_localization.localizer import LocalizerConfig, VisionLocalizer
 from omni_localization.noise import DEFAULT_SIGMA_BEARING, AngularNoise, AwgnNoise
 from omni_localization.sightings import FLAG_NAMES, Fix, FlagSighting, GoalSighting, Pose, Sightings
 from omni_runtime import qos
-from omni_runtime.convert import quaternion_to_yaw, yaw_to_quaternion
+from omni_runtime.convert import quaternion_to_yaw, set_yaw, yaw_to_quaternion
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, odom_frame, parse_robot_namespace
 from omni_runtime.node import OmniNode, StampOrder, stamp_to_sec

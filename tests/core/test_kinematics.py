@@ -543,10 +543,10 @@ def test_drive_direction_rows_are_drive_directions_as_floats() -> None:
 def test_set_yaw_gives_yaw_to_quaternions_values() -> None:
     from geometry_msgs.msg import Quaternion
 
-    from omni_kinematics.node import set_yaw
-    from omni_runtime.convert import yaw_to_quaternion
+    from omni_runtime.convert import set_yaw, yaw_to_quaternion
 
     for yaw in (0.0, 0.3, -2.9, math.pi, -math.pi, 7.0):
         q = Quaternion()
         set_yaw(q, yaw)
         assert q == yaw_to_quaternion(yaw)
+        assert (q.x, q.y, q.z, q.w) == (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
