@@ -38,7 +38,8 @@ import struct
 import sys
 import time
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -147,23 +148,36 @@ def _digest_bytes(msg: Any) -> bytes:
     return b"|".join(out)
 
 
-def run(seconds: float, vision: bool, digest: bool = False) -> dict[str, Any]:
+@contextmanager
+def _chain(specs: list[Any], digest: bool) -> Iterator[tuple[list[Any], Any, _Timer,
+                                                               dict[str, Any]]]:
+    """``specs``' nodes in a fresh context, connected (:func:`_connect`): (nodes, routes, timer,
+    hashes); destroyed with the context afterwards."""
     context = Context()
     rclpy.init(context=context)
     timer = _Timer()
     hashes: dict[str, Any] = {}
     nodes: list[Any] = []
     try:
-        specs = robot_stack(NS, _path(0.0), vision=vision, play=True, localize=True)
         nodes, routes = _connect(specs, context, timer, digest, hashes)
-        out = _feed(seconds, vision, routes, timer)
-        if digest:
-            out["digests"] = {k: v.hexdigest()[:16] for k, v in sorted(hashes.items())}
-        return out
+        yield nodes, routes, timer, hashes
     finally:
         for node in nodes:
             node.destroy_node()
         context.try_shutdown()
+
+
+def _digests(hashes: dict[str, Any]) -> dict[str, str]:
+    return {k: v.hexdigest()[:16] for k, v in sorted(hashes.items())}
+
+
+def run(seconds: float, vision: bool, digest: bool = False) -> dict[str, Any]:
+    specs = robot_stack(NS, _path(0.0), vision=vision, play=True, localize=True)
+    with _chain(specs, digest) as (_nodes, routes, timer, hashes):
+        out = _feed(seconds, vision, routes, timer)
+        if digest:
+            out["digests"] = _digests(hashes)
+        return out
 
 
 #: the nodes re-run on a recording: the 100 Hz chain of each robot
@@ -185,13 +199,7 @@ def run_recording(path: str, namespaces: list[str] | None, digest: bool = False
     info = mcap_io.read_info(path)
     specs = [s for s in _node_specs(info, CHAIN, namespaces or [])
              if not namespaces or s.namespace in namespaces]
-    context = Context()
-    rclpy.init(context=context)
-    timer = _Timer()
-    hashes: dict[str, Any] = {}
-    nodes: list[Any] = []
-    try:
-        nodes, routes = _connect(specs, context, timer, digest, hashes)
+    with _chain(specs, digest) as (nodes, routes, timer, hashes):
         published = {pub.topic_name for node in nodes for pub in node.publishers}
         inputs = sorted(set(routes) - published)
         classes = {t.topic: load_class(t.type.replace("/msg/", ".msg:"))
@@ -209,12 +217,8 @@ def run_recording(path: str, namespaces: list[str] | None, digest: bool = False
         out["robots"] = len({s.namespace for s in specs})
         out["messages_fed"] = len(msgs)
         if digest:
-            out["digests"] = {k: v.hexdigest()[:16] for k, v in sorted(hashes.items())}
+            out["digests"] = _digests(hashes)
         return out
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        context.try_shutdown()
 
 
 def _deliver(routes: dict[str, list[Callable[[Any], None]]], topic: str, msg: Any) -> None:
