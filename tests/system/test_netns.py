@@ -217,18 +217,28 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
     # the stranger has been at it since its host came up; what it replays and forges it has
     # heard first, which on a loaded machine can take a while (seen: none of it had reached
     # r2 after a fixed 3 s, in a run of the whole suite): until each robot's link has
-    # rejected some of every kind (at most 60 s)
+    # rejected some of every kind (at most 60 s). The links' diagnostics come once a second, so
+    # the last one can predate what the world model already showed (a CI run failed on a
+    # ground diagnostics that had accepted from r2 but not yet from r1): until each link's
+    # latest also counts an envelope accepted from every peer it hears
     reasons = ("forged", "replayed", "wrong key", "untagged")
+    plain_world = "untagged: plain omni_msgs/msg/LocalWorld on the radio"
 
     def all_kinds_rejected() -> bool:
         for robot in ROBOTS:
             links = _link_values(venue, robot)
             if not links or any(_rejected(links[-1]).get(k, 0) < 1 for k in reasons):
                 return False
-        return True
+            if "accepted from cyan/ground" not in links[-1]:
+                return False
+        ground = _link_values(venue, "ground")
+        return bool(ground) and _rejected(ground[-1]).get(plain_world, 0) >= 1 and all(
+            f"accepted from cyan/{r}" in ground[-1] for r in ROBOTS)
 
-    venue.wait(all_kinds_rejected, 60, "every kind of the stranger's messages rejected",
-               lambda: f"r2's link: {venue.records('r2', 'link')[-1:]}")
+    venue.wait(all_kinds_rejected, 60, "every kind of the stranger's messages rejected and "
+               "every peer's envelopes accepted",
+               lambda: f"r2's link: {venue.records('r2', 'link')[-1:]}, ground's: "
+                       f"{_link_values(venue, 'ground')[-1:]}")
 
     # (a) the stranger moved no motor and changed no role
     venue.stop("stranger")
@@ -251,9 +261,7 @@ def test_venue_stranger_and_radio_cut(venue: Any, tmp_path: Path) -> None:
         accepted_from = {k for k in links[-1] if k.startswith("accepted from")}
         assert accepted_from == {"accepted from cyan/ground"}, links[-1]
     ground_link = _link_values(venue, "ground")
-    assert ground_link and _rejected(ground_link[-1]).get("untagged: plain "
-                                                          "omni_msgs/msg/LocalWorld on the "
-                                                          "radio", 0) >= 1, ground_link[-1:]
+    assert ground_link and _rejected(ground_link[-1]).get(plain_world, 0) >= 1, ground_link[-1:]
     assert {k for k in ground_link[-1] if k.startswith("accepted from")} == {
         f"accepted from cyan/{r}" for r in ROBOTS}
     assert all(MARK_X not in r["xs"] for r in venue.records("ground", "model"))
