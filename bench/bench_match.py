@@ -27,6 +27,8 @@ Printed per grouping, as figures (no assertions):
   after ``--warmup`` s of sim time and the last one (on each referee state the runner sees,
   once a sim second, the CPU counters are snapshot), and ``all``, the whole run with start-up
   (imports, discovery, the bridge's start settle) and shut-down.
+* the machine's speed: :func:`bench.machine.reference_ms` before and after the match (the
+  host of a virtual machine gives its cores more or less: compare runs only where these agree).
 * peak memory: the largest sum of the descendants' resident sizes (``VmRSS``) seen at one sample
   (the whole match's peak, to the sampling interval), the sum of every process's own peak
   (``VmHWM``), an upper bound, and the largest sum of proportional set sizes (``Pss``: a page
@@ -50,6 +52,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+from bench.machine import reference_ms
 from omni_bringup import procstat
 from omni_bringup.launcher import GROUPINGS
 
@@ -220,11 +223,13 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
     from omni_bringup.match import play
 
     load_start = os.getloadavg()
+    speed_before = reference_ms()
     with ProcessSampler(interval=interval) as sampler:
         probe = SimTimeProbe(sampler)
         game = play(grouping, seed, domain_id, duration, timeout=30.0 * duration + 120.0,
                     opponent="baseline", on_state=probe, record=record)
         final = sampler.sample(full=True)
+    speed_after = reference_ms()
     sim = max(game["sim_seconds"], 1e-3)
     snaps = [s for s in probe.snapshots if s[0] >= warmup]
     steady: dict[str, float] = {}
@@ -245,6 +250,7 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
         "threads_cpu_per_sim_second": sum(p.threads_cpu for p in sampler.procs.values()) / sim,
         "score": game["score"], "load_average_start": load_start,
         "load_average": os.getloadavg(),
+        "reference_ms": [speed_before, speed_after],
     }
 
 
@@ -269,6 +275,9 @@ def _print(r: dict[str, Any]) -> None:
           f"{r['sum_hwm_mb']:.0f} MB sum of per-process peaks (VmHWM); "
           f"{r['peak_pss_mb']:.0f} MB proportional (sum of PSS: shared pages counted once)")
     print(f"  score cyan {r['score']['cyan']} : {r['score']['magenta']} magenta")
+    before, after = r["reference_ms"]
+    print(f"  machine speed (bench/machine.py, lower is faster): reference workload {before:.1f} "
+          f"ms of CPU before the match, {after:.1f} ms after")
 
 
 def main() -> int:
