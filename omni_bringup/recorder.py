@@ -66,7 +66,7 @@ from rclpy.qos import (
 )
 
 from omni_bringup import mcap_io
-from omni_runtime import tap
+from omni_runtime import matching, qos, tap
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError
 from omni_runtime.process import NodeSpec
@@ -75,6 +75,8 @@ __all__ = ["RecorderNode", "git_revision", "message_class", "provenance", "qos_t
            "recorder_command", "recorder_spec"]
 
 _ROOT = Path(__file__).resolve().parents[1]
+_OWN = (tap.PREFIX, matching.TOPIC)
+"""The stack's own hidden topics, never recorded: the taps' and the processes' matches."""
 
 
 def git_revision(root: Path = _ROOT) -> str:
@@ -255,7 +257,7 @@ class RecorderNode(OmniNode):
             return
         taps = self._taps
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.recorded or topic.startswith(tap.PREFIX) or not self.wants(topic):
+            if topic in self.recorded or topic.startswith(_OWN) or not self.wants(topic):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
@@ -287,6 +289,9 @@ class RecorderNode(OmniNode):
             taps.recheck()
             if tuple(sorted(taps.topics)) != taps.requested:
                 taps.send_request()  # once for all that changed
+            matches = matching.for_context(self.context)
+            if matches is not None:  # a lockstep start waits while a topic is undecided
+                matches.set_pending(self.get_fully_qualified_name(), bool(taps.first_seen))
 
     def subscribe(self, topic: str, type_name: str, offered: Sequence[Mapping[str, Any]],
                   cid: int) -> None:
@@ -379,12 +384,12 @@ class _Taps:
         self._recheck_at = 0
         self._request_type = TapRequest
         self.requested: tuple[str, ...] = ()
-        self._pub = node.create_publisher(TapRequest, tap.REQUEST_TOPIC, tap.LATCHED_QOS)
+        self._pub = node.create_publisher(TapRequest, tap.REQUEST_TOPIC, qos.LATCHED)
         quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
         node.create_subscription(TapBatch, tap.BATCH_TOPIC, self.on_batch, tap.BATCH_QOS,
                                  event_callbacks=quiet)
         node.create_subscription(TapBatch, tap.ENDPOINTS_TOPIC, self.on_endpoints,
-                                 tap.LATCHED_READER_QOS, event_callbacks=quiet)
+                                 qos.ANNOUNCEMENTS, event_callbacks=quiet)
         node.create_timer(1.0, self.send_request, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _verdict(self, topic: str, infos: Sequence[Any]) -> bool | None:

@@ -133,9 +133,13 @@ class IntraProcess:
         if self.wake is not None and threading.get_ident() != self.spin_thread:
             self.wake()  # published outside the spinning thread: it may be waiting
 
-    def drain(self, call: Callable[..., None], limit: int = 100_000) -> None:
+    def drain(self, call: Callable[..., None], limit: int = 1000) -> None:
         """Run the callbacks of the messages in flight, those they publish included, up to
-        ``limit`` (the rest waits for the next round, so a publish loop cannot starve DDS)."""
+        ``limit`` (the rest waits for the next round, so a publish loop cannot starve DDS).
+        A round of a robot's chain runs some tens; a lockstep loop that closes within one
+        process (the simulator and a control node together, as in the ``single`` grouping)
+        never ends by itself, and with 100,000 it ran 20 s between two looks at DDS and at a
+        stop request (seen: SIGTERM took 20 s)."""
         queue = self.queue
         for _ in range(limit):
             if not queue:

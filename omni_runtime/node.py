@@ -20,7 +20,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.utilities import get_default_context
 
-from omni_runtime import intra, qos, tap
+from omni_runtime import intra, matching, qos, tap
 from omni_runtime.fast_init import speed_up
 from omni_runtime.params import Param, declare_params
 
@@ -102,6 +102,7 @@ class OmniNode(Node):
         ctx = context if context is not None else get_default_context()
         self._intra = intra.for_context(ctx)
         self._tap = tap.for_context(ctx) if self.TAPPED else None
+        matches = matching.for_context(ctx)
         super().__init__(
             name,
             namespace=namespace,
@@ -112,6 +113,9 @@ class OmniNode(Node):
         if self._tap is not None:
             self._tap.attach(self)
             self._tap.node_started(self.get_fully_qualified_name())
+        if matches is not None:
+            matches.attach(self)
+            matches.node_started(self.get_fully_qualified_name())
         self.params: dict[str, Any] = declare_params(self, self.PARAMS, self.on_parameters_changed)
         self.rejections: Counter[str] = Counter()
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE)

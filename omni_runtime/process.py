@@ -21,7 +21,7 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from omni_runtime import intra, tap
+from omni_runtime import intra, matching, tap
 from omni_runtime.dds_profile import (
     PARTICIPANT_ID_VAR,
     PROFILE_VARS,
@@ -29,6 +29,7 @@ from omni_runtime.dds_profile import (
     process_profile,
 )
 from omni_runtime.executor import LeanExecutor
+from omni_runtime.node import OmniNode
 from omni_runtime.params import ParameterError
 
 __all__ = ["EXIT_BAD_CONFIG", "NodeSpec", "load_class", "run_nodes", "split_ros_args"]
@@ -88,7 +89,9 @@ def run_nodes(
     off, said on stderr).
 
     The process has a tap (:mod:`omni_runtime.tap`), which a recorder may ask for the
-    messages of the topics it records; ``OMNI_TAP=0`` in the environment turns it off.
+    messages of the topics it records; ``OMNI_TAP=0`` in the environment turns it off. It
+    reports what its endpoints are matched with (:mod:`omni_runtime.matching`), which a
+    lockstep simulator waits for before it starts.
     """
     context = Context()
     intra_process = (intra_process and executor != "stock" and len(specs) > 1
@@ -116,6 +119,7 @@ def run_nodes(
     if intra_process:
         intra.enable(context)
     taps = tap.enable(context) if os.environ.get("OMNI_TAP", "1") != "0" else None
+    matches = matching.enable(context)
     rclpy.init(args=["omni", "--ros-args", *ros_args] if ros_args else None, context=context,
                signal_handler_options=SignalHandlerOptions.NO)
     spinner = (SingleThreadedExecutor if executor == "stock" else LeanExecutor)(context=context)
@@ -139,6 +143,8 @@ def run_nodes(
             spinner.add_node(node)
             if taps is not None and getattr(node, "TAPPED", False):
                 taps.node_made(node.get_fully_qualified_name())
+            if isinstance(node, OmniNode):
+                matches.node_made(node)
             if profile is not None:
                 if given is None:
                     os.environ.pop(named, None)
@@ -165,6 +171,7 @@ def run_nodes(
     finally:
         if taps is not None:
             taps.close()  # what the nodes published since the last batch
+        matches.close()
         spinner.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()

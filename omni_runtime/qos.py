@@ -13,7 +13,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-__all__ = ["COMMAND", "IMAGE", "LATCHED", "SENSOR", "STATE", "STREAM"]
+__all__ = ["ANNOUNCEMENTS", "COMMAND", "IMAGE", "LATCHED", "SENSOR", "STATE", "STREAM"]
 
 #: Sensor streams (encoders, observations, odometry, poses): the newest samples. The depth is
 #: also the writer's history, which a reliable reader loses samples from when its process
@@ -58,6 +58,16 @@ STATE = QoSProfile(
 LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: The reader of a latched topic that every process writes (the taps' endpoints, the processes'
+#: matches): deep, since the depth is of the topic, not of each writer (the taps of a match's 11
+#: processes announce some 150 times while their nodes are made).
+ANNOUNCEMENTS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

@@ -36,7 +36,6 @@ from __future__ import annotations
 import os
 import socket
 import time
-import weakref
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -44,8 +43,10 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["BATCH_QOS", "BATCH_TOPIC", "ENDPOINTS_TOPIC", "LATCHED_QOS",
-           "LATCHED_READER_QOS", "PERIOD", "PREFIX",
+from omni_runtime import qos
+from omni_runtime.per_context import PerContext
+
+__all__ = ["BATCH_QOS", "BATCH_TOPIC", "ENDPOINTS_TOPIC", "PERIOD", "PREFIX",
            "REQUEST_TIMEOUT", "REQUEST_TOPIC", "Tap", "enable", "for_context", "participant_of"]
 
 PREFIX = "/_tap/"
@@ -62,30 +63,12 @@ REQUEST_TIMEOUT = 3.0
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""The writers of the endpoints and the requests: a late joiner gets the last of each."""
-LATCHED_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                                reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Their readers: deep, since the depth is of the topic, not of each writer (the taps of a
-match's 11 processes announce some 150 times while their nodes are made)."""
+"""The batches: 20 s of them wait for a recorder that falls behind."""
+# the endpoints and the requests are latched (qos.LATCHED; their readers qos.ANNOUNCEMENTS)
 
-_taps: weakref.WeakKeyDictionary[Any, Tap] = weakref.WeakKeyDictionary()
-
-
-def enable(context: Any) -> Tap:
-    """The tap of ``context``, made on the first call (by ``run_nodes``)."""
-    tap = _taps.get(context)
-    if tap is None:
-        tap = _taps[context] = Tap()
-    return tap
-
-
-def for_context(context: Any) -> Tap | None:
-    """The tap of ``context``, or None where the process has none."""
-    return _taps.get(context)
+_taps: PerContext[Tap] = PerContext(lambda: Tap())
+enable = _taps.enable
+for_context = _taps.get
 
 
 def participant_of(info: Any) -> str:
@@ -125,13 +108,13 @@ class Tap:
         self._node = node
         self._batch_type = TapBatch
         self._pub = Node.create_publisher(node, TapBatch, BATCH_TOPIC, BATCH_QOS)
-        self._endpoints_pub = Node.create_publisher(node, TapBatch, ENDPOINTS_TOPIC, LATCHED_QOS)
+        self._endpoints_pub = Node.create_publisher(node, TapBatch, ENDPOINTS_TOPIC, qos.LATCHED)
         self.source += "/" + next(  # the DDS participant, as the graph shows its endpoints
             (participant_of(i) for i in node.get_publishers_info_by_topic(ENDPOINTS_TOPIC)
              if i.node_name == node.get_name() and i.node_namespace == node.get_namespace()),
             "")
         Node.create_subscription(node, TapRequest, REQUEST_TOPIC, self._on_request,
-                                LATCHED_READER_QOS)
+                                qos.ANNOUNCEMENTS)
         node.create_timer(PERIOD, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def add_endpoint(self, publisher: Any, topic: str, node_name: str) -> None:

@@ -23,11 +23,11 @@ from abc import abstractmethod
 from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
-from omni_msgs.msg import GroundTruth, GroundTruthRobot, MotorVoltages
+from omni_msgs.msg import EndpointMatches, GroundTruth, GroundTruthRobot, MotorVoltages
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from omni_runtime import qos
+from omni_runtime import matching, qos
 from omni_runtime.names import FIELD_FRAME, parse_robot_namespace
 from omni_runtime.node import OmniNode, all_finite, sec_to_stamp, stamp_to_sec
 from omni_runtime.params import Param, ParameterError
@@ -87,6 +87,10 @@ class BridgeNode(OmniNode):
         self._created = time.monotonic()
         self._connected_since: float | None = None
         self._last_graph: tuple[tuple[str, int, int], ...] = ()
+        #: the newest report of each process on what its endpoints are matched with
+        self._matches: dict[str, EndpointMatches] = {}
+        self._matches_sub = self.create_subscription(
+            EndpointMatches, matching.TOPIC, self._on_matches, qos.ANNOUNCEMENTS)
         #: publishers whose subscribers mark a robot as connected (its encoder topic)
         self.sensor_publishers: list[Any] = []
         self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos.SENSOR)
@@ -124,9 +128,11 @@ class BridgeNode(OmniNode):
         """Arm the loop; call at the end of the subclass's ``__init__``.
 
         Tick 0 goes out once every robot is connected (a publisher on each ``motor_voltages``
-        and a subscriber on each sensor publisher) and the domain's graph (every topic's
-        publisher and subscriber counts) has not changed for ``start_settle`` wall seconds, so
-        the other links of each robot's chain are matched too; or after ``start_timeout``.
+        and a subscriber on each sensor publisher), every process that reports its matches
+        (:mod:`omni_runtime.matching`: those of the stack) has every endpoint matched with all
+        the graph shows on its topic and nothing pending, and the domain's graph (every
+        topic's publisher and subscriber counts) has not changed for ``start_settle`` wall
+        seconds; or after ``start_timeout``, with a warning naming what was missing.
         """
         self._created = time.monotonic()
         self._check_start()
@@ -136,19 +142,43 @@ class BridgeNode(OmniNode):
         return tuple(sorted((name, self.count_publishers(name), self.count_subscribers(name))
                             for name, _types in self.get_topic_names_and_types()))
 
+    def _on_matches(self, msg: EndpointMatches) -> None:
+        if not self._started:
+            self._matches[msg.source] = msg
+
+    def unmatched(self) -> list[str]:
+        """What the processes' reports say is not matched yet, against this node's view of the
+        graph (:func:`omni_runtime.matching.unmatched`)."""
+        live = {f"{ns.rstrip('/')}/{n}" for n, ns in self.get_node_names_and_namespaces()}
+
+        def peers(topic: str, publisher: bool) -> int:
+            return self.count_subscribers(topic) if publisher else self.count_publishers(topic)
+
+        reports = dict(self._matches)
+        own = matching.for_context(self.context)
+        if own is not None and own.nodes:  # its own process's, which DDS does not bring
+            reports[own.source] = own.report()
+        return matching.unmatched(list(reports.values()), peers, live.__contains__)
+
     def _check_start(self) -> None:
         now = time.monotonic()
         connected = all(s.get_publisher_count() > 0 for s in self._command_subs) and all(
             p.get_subscription_count() > 0 for p in self.sensor_publishers)
+        missing = self.unmatched() if connected else []
         graph = self._graph() if connected else ()
         if graph != self._last_graph:  # discovery still going on somewhere: wait for quiet
             self._last_graph = graph
             self._connected_since = None
-        if not connected:
+        if not connected or missing:
             self._connected_since = None
             if now - self._created < self.params["start_timeout"]:
                 return
-            self.get_logger().warning("not every robot is connected; starting anyway")
+            if not connected:
+                self.get_logger().warning("not every robot is connected; starting anyway")
+            else:
+                more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
+                self.get_logger().warning(f"starting anyway, not every endpoint matched: "
+                                          f"{'; '.join(missing[:3])}{more}")
         elif self._connected_since is None:
             self._connected_since = now
         since = self._connected_since
