@@ -21,7 +21,6 @@ from typing import Any
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from omni_msgs.msg import MotionGoal, MotionStatus, MotorVoltages, Waypoint
-from scipy.interpolate import CubicSpline
 
 from omni_control.controller import ControlGains, ControlOutput, OmniController, Status
 from omni_control.goals import (
@@ -36,6 +35,7 @@ from omni_control.goals import (
 )
 from omni_control.goals import Limits as GoalLimits
 from omni_control.goals import Tolerance as GoalTolerance
+from omni_control.spline import ClampedCubic
 from omni_kinematics.geometry import wrap_angle
 from omni_kinematics.node import ROBOT_PARAMS, robot_params_from
 from omni_runtime import qos
@@ -68,17 +68,18 @@ def _heading(msg: MotionGoal) -> Heading:
 
 def _trajectory(points: list[Waypoint], limits: GoalLimits, heading: Heading,
                 tolerance: GoalTolerance) -> TrajectoryGoal:
-    """A C2 cubic spline through time-stamped waypoints, at rest at both ends."""
+    """A C2 cubic spline through time-stamped waypoints, at rest at both ends
+    (:class:`~omni_control.spline.ClampedCubic`)."""
     t = [p.t for p in points]
     if len(points) < 2 or any(b <= a for a, b in itertools.pairwise(t)):
         raise ValueError("a TRAJECTORY needs >= 2 waypoints with strictly increasing t")
-    sx = CubicSpline(t, [p.x for p in points], bc_type="clamped")
-    sy = CubicSpline(t, [p.y for p in points], bc_type="clamped")
-    dx, dy, t0 = sx.derivative(), sy.derivative(), t[0]
+    sx = ClampedCubic(t, [p.x for p in points])
+    sy = ClampedCubic(t, [p.y for p in points])
+    t0 = t[0]
 
     def fn(s: float) -> tuple[float, float, float, float]:
         tt = s + t0
-        return (float(sx(tt)), float(sy(tt)), float(dx(tt)), float(dy(tt)))
+        return (sx.value(tt), sy.value(tt), sx.slope(tt), sy.slope(tt))
 
     return TrajectoryGoal(fn=fn, duration_s=t[-1] - t0, limits=limits, heading=heading,
                           tolerance=tolerance)

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import scipy.linalg
 
 from omni_kinematics.geometry import wrap_angle
 from omni_localization.noise import AwgnNoise
@@ -167,11 +166,14 @@ class EkfFusion:
     The steps are filterpy's ``ExtendedKalmanFilter`` (predict: ``x = f(x, u)``,
     ``P = F P F^T + Q``; update: ``K = P H^T (H P H^T + R)^-1``, ``x = x + K y``,
     ``P = (I - K H) P (I - K H)^T + K R K^T``, the Joseph form), written out with the same numpy
-    and scipy calls in the same order, so the results are the same to the bit, but without its
-    bookkeeping (prior and posterior copies, a deep copy of z, a 3x1 state array), as the filter
-    runs 100 times a second in every robot. The state is three floats (the motion model and the
-    residual are float arithmetic either way); the covariance products stay numpy's: OpenBLAS
-    fuses multiply-adds, which plain float arithmetic would not reproduce bit for bit.
+    calls in the same order, but without its bookkeeping (prior and posterior copies, a deep
+    copy of z, a 3x1 state array), as the filter runs 100 times a second in every robot. The
+    state is three floats (the motion model and the residual are float arithmetic either way);
+    the covariance products stay numpy's. One departure: ``(H P H^T + R)^-1`` is
+    ``numpy.linalg.inv``, where filterpy calls ``scipy.linalg.inv``: importing ``scipy.linalg``
+    cost every robot's process 0.2-0.36 s of CPU at start-up, and it was the only scipy there.
+    The two inverses differ in the last bits (LAPACK ``gesv`` against ``getri``), so this filter
+    agrees with filterpy's to about 1e-15 relative, no longer to the bit.
     """
 
     def __init__(self, pose: Pose, *, motion: MotionNoise | None = None,
@@ -247,7 +249,7 @@ class EkfFusion:
             return False
         self.in_a_row = 0
         PHT = np.dot(P, _H.T)
-        SI = scipy.linalg.inv(np.dot(_H, PHT) + R)
+        SI = np.linalg.inv(np.dot(_H, PHT) + R)
         K = PHT.dot(SI)
         k0, k1, k2 = np.dot(K, y).ravel().tolist()
         I_KH = _H - np.dot(K, _H)

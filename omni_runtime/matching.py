@@ -44,7 +44,7 @@ from omni_runtime.per_context import PerContext
 __all__ = ["PERIOD", "TOPIC", "MatchReporter", "enable", "for_context", "unmatched"]
 
 TOPIC = "/_graph/matches"
-PERIOD = 0.2
+PERIOD = 0.5
 """Wall seconds between two counts of a process's matches."""
 _reporters: PerContext[MatchReporter] = PerContext(lambda: MatchReporter())
 enable = _reporters.enable

@@ -554,3 +554,26 @@ def test_point_goal_keeps_its_polyline_only_for_the_same_origin() -> None:
     assert goal.polyline((1.0, -1.0, 0.0))[0][0] == (1.0, -1.0)
     assert goal.reference(0.7, (0.0, 0.0, 0.0)) == a
     assert goal == PointGoal(target=(2.0, 1.0), heading=Heading.fixed(0.5))  # fields only
+
+
+def test_clamped_cubic_is_scipy_s_clamped_cubic_spline() -> None:
+    from scipy.interpolate import CubicSpline
+
+    from omni_control.spline import ClampedCubic
+
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 5, 12):
+        t = np.cumsum(rng.uniform(0.05, 1.5, n)) - 0.3
+        y = rng.uniform(-4.0, 4.0, n)
+        ours = ClampedCubic(list(t), list(y))
+        ref = CubicSpline(t, y, bc_type="clamped")
+        slope = ref.derivative()
+        # the knots, between them, and beyond both ends (the end pieces extended)
+        for s in [*t, *rng.uniform(t[0] - 0.5, t[-1] + 0.5, 60)]:
+            assert abs(ours.value(float(s)) - float(ref(s))) < 1e-9
+            assert abs(ours.slope(float(s)) - float(slope(s))) < 1e-9
+        assert abs(ours.slope(float(t[0]))) < 1e-12 and abs(ours.slope(float(t[-1]))) < 1e-12
+    for bad_t, bad_y in (([0.0], [1.0]), ([0.0, 1.0], [1.0]), ([0.0, 0.0], [1.0, 2.0]),
+                         ([1.0, 0.5], [1.0, 2.0])):
+        with pytest.raises(ValueError, match="clamped cubic"):
+            ClampedCubic(bad_t, bad_y)

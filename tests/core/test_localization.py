@@ -537,7 +537,7 @@ def test_ekf_heading_stays_continuous_across_pi() -> None:
 
 class _FilterpyPoseEkf:
     """The EKF as it was written on filterpy's ``ExtendedKalmanFilter`` (the reference that
-    :class:`EkfFusion`, which writes the same steps out, must match to the bit)."""
+    :class:`EkfFusion`, which writes the same steps out, must match to rounding)."""
 
     def __init__(self, pose: tuple[float, float, float], sigma_xy: float, sigma_theta: float,
                  gate: float, reset_after: int) -> None:
@@ -592,9 +592,11 @@ class _FilterpyPoseEkf:
         return True
 
 
-def test_ekf_matches_filterpys_extended_kalman_filter_bit_for_bit() -> None:
-    """EkfFusion writes filterpy's steps out with the same numpy and scipy calls: the same
-    poses and covariances to the bit, fixes accepted, gated and restarting the filter."""
+def test_ekf_matches_filterpys_extended_kalman_filter() -> None:
+    """EkfFusion writes filterpy's steps out with the same numpy calls (numpy's inverse where
+    filterpy takes scipy's): the same poses and covariances to rounding (1e-12 relative; a
+    wrong step is off by far more), the same fixes accepted, gated and restarting the
+    filter."""
     rng = np.random.default_rng(11)
     gated = 0
     for run in range(6):
@@ -621,8 +623,10 @@ def test_ekf_matches_filterpys_extended_kalman_filter_bit_for_bit() -> None:
                 assert accepted == ref.update(fix)
                 gated += not accepted
             e = ref.ekf.x
-            assert ours.pose == (float(e[0, 0]), float(e[1, 0]), float(e[2, 0]))
-            assert ours.covariance.tobytes() == np.asarray(ref.ekf.P, dtype=float).tobytes()
+            np.testing.assert_allclose(ours.pose, (float(e[0, 0]), float(e[1, 0]),
+                                                   float(e[2, 0])), rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(ours.covariance, np.asarray(ref.ekf.P, dtype=float),
+                                       rtol=1e-12, atol=1e-18)
     assert gated > 5  # the gate and the restarts were taken too
 
 
