@@ -57,6 +57,11 @@ BRIDGE_PARAMS = (
 )
 
 
+_START_CHECK = 0.1
+"""Wall seconds between two looks at the graph before the start (each walks every topic's
+endpoints and every process's report: 8-20 ms in a 4v4 match's simulator, cProfile)."""
+
+
 class BridgeNode(OmniNode):
     """Tick loop, commands and clock of a hardware stand-in (see module docstring)."""
 
@@ -85,6 +90,7 @@ class BridgeNode(OmniNode):
         self._zeroed: set[str] = set()  # robots zeroed as last reported on /diagnostics
         self._started = False
         self._created = time.monotonic()
+        self._check_due = 0.0  # time.monotonic() of the next look at the graph before the start
         self._connected_since: float | None = None
         self._last_graph: tuple[tuple[str, int, int], ...] = ()
         #: the newest report of each process on what its endpoints are matched with
@@ -146,13 +152,15 @@ class BridgeNode(OmniNode):
         if not self._started:
             self._matches[msg.source] = msg
 
-    def unmatched(self) -> list[str]:
+    def unmatched(self, graph: tuple[tuple[str, int, int], ...]) -> list[str]:
         """What the processes' reports say is not matched yet, against this node's view of the
-        graph (:func:`omni_runtime.matching.unmatched`)."""
+        graph (``graph``: :meth:`_graph`'s; :func:`omni_runtime.matching.unmatched`)."""
         live = {f"{ns.rstrip('/')}/{n}" for n, ns in self.get_node_names_and_namespaces()}
+        counts = {name: (pubs, subs) for name, pubs, subs in graph}
 
         def peers(topic: str, publisher: bool) -> int:
-            return self.count_subscribers(topic) if publisher else self.count_publishers(topic)
+            pubs, subs = counts.get(topic, (0, 0))
+            return subs if publisher else pubs
 
         reports = dict(self._matches)
         own = matching.for_context(self.context)
@@ -164,8 +172,8 @@ class BridgeNode(OmniNode):
         now = time.monotonic()
         connected = all(s.get_publisher_count() > 0 for s in self._command_subs) and all(
             p.get_subscription_count() > 0 for p in self.sensor_publishers)
-        missing = self.unmatched() if connected else []
         graph = self._graph() if connected else ()
+        missing = self.unmatched(graph) if connected else []
         if graph != self._last_graph:  # discovery still going on somewhere: wait for quiet
             self._last_graph = graph
             self._connected_since = None
@@ -203,7 +211,10 @@ class BridgeNode(OmniNode):
 
     def _on_timer(self) -> None:
         if not self._started:
-            self._check_start()
+            now = time.monotonic()
+            if now >= self._check_due:  # a look at the whole graph costs some ms
+                self._check_due = now + _START_CHECK
+                self._check_start()
         elif self._realtime:
             self._step()
         elif time.monotonic() - self._tick_wall > self.params["lockstep_timeout"]:
