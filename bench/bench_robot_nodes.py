@@ -58,6 +58,7 @@ from omni_msgs.msg import (
     TeamWorldModel,
 )
 from rclpy.context import Context
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image, JointState
 
 from omni_bringup.stack import robot_stack
@@ -116,8 +117,10 @@ def _connect(specs: list[Any], context: Context, timer: _Timer, digest: bool,
                                     parameter_overrides=spec.parameters)
         nodes.append(node)
         for sub in node.subscriptions:
-            routes[sub.topic_name].append(
-                timer.wrap(f"{spec.name}.{sub.callback.__name__}", sub.callback))
+            timed = timer.wrap(f"{spec.name}.{sub.callback.__name__}", sub.callback)
+            # a raw subscription gets the bytes, as DDS would deliver them (serialized here,
+            # outside the node's timing)
+            routes[sub.topic_name].append(_serialized(timed) if sub.raw else timed)
     for node in nodes:
         for pub in node.publishers:
             def deliver(msg: Any, topic: str = pub.topic_name) -> None:
@@ -191,7 +194,6 @@ def run_recording(path: str, namespaces: list[str] | None, digest: bool = False
     and no chain node publishes (joint_states, observations, motion_goal) in log time order,
     one after the other; no DDS, no executor (a pose held for its image's observations waits
     for the next message, not for a timer)."""
-    from rclpy.serialization import deserialize_message
 
     from omni_bringup import mcap_io
     from omni_bringup.replay import _node_specs
@@ -219,6 +221,10 @@ def run_recording(path: str, namespaces: list[str] | None, digest: bool = False
         if digest:
             out["digests"] = _digests(hashes)
         return out
+
+
+def _serialized(callback: Callable[[Any], None]) -> Callable[[Any], None]:
+    return lambda msg: callback(serialize_message(msg))
 
 
 def _deliver(routes: dict[str, list[Callable[[Any], None]]], topic: str, msg: Any) -> None:

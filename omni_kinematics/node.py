@@ -5,7 +5,8 @@ each sample and stamped with it, ``odom`` in the robot's odom frame (eq. 39 via
 :class:`~omni_kinematics.odometry.PassiveOdometry`) with a covariance that grows with the distance
 and rotation travelled, and the ``odom -> base_link`` transform on ``/tf``. A sample with missing
 wheels, non-finite angles or a stamp not newer than the last is refused and counted, and the
-pose is left as it was.
+pose is left as it was. ``joint_states`` is taken raw and read by
+:func:`omni_runtime.cdr.joint_state` (bytes that do not decode are refused and counted too).
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ from tf2_msgs.msg import TFMessage
 
 from omni_kinematics.geometry import RobotParams, wrap_angle
 from omni_kinematics.odometry import PassiveOdometry
-from omni_runtime import qos
+from omni_runtime import cdr, qos
 from omni_runtime.convert import set_yaw
 from omni_runtime.names import base_frame, odom_frame, parse_robot_namespace
-from omni_runtime.node import OmniNode, StampOrder, all_finite, stamp_to_sec
+from omni_runtime.node import OmniNode, StampOrder, all_finite
 from omni_runtime.params import Param, section_params, section_values
 
 __all__ = ["ROBOT_PARAMS", "OdometryNode", "robot_params_from"]
@@ -81,19 +82,27 @@ class OdometryNode(OmniNode):
         self._last_pose = (0.0, 0.0, 0.0)
         self._pub = self.create_publisher(Odometry, "odom", qos.SENSOR)
         self._tf = self.create_publisher(TFMessage, "/tf", qos.SENSOR) if p["publish_tf"] else None
-        self.create_subscription(JointState, "joint_states", self._on_joints, qos.SENSOR)
+        # raw: the few fields used are read from the bytes (omni_runtime.cdr: the message
+        # rclpy would build costs more than the whole odometry step)
+        self.create_subscription(JointState, "joint_states", self._on_joints, qos.SENSOR,
+                                 raw=True)
 
-    def _on_joints(self, msg: JointState) -> None:
+    def _on_joints(self, data: bytes) -> None:
         try:
-            index = [msg.name.index(w) for w in self.params["wheels"]]
-            angles = [msg.position[i] for i in index]
+            (sec, nanosec), names, positions = cdr.joint_state(data)
+        except cdr.CdrError as err:
+            self.reject(f"joint_states that do not decode: {err}")
+            return
+        try:
+            index = [names.index(w) for w in self.params["wheels"]]
+            angles = [positions[i] for i in index]
         except (ValueError, IndexError):
             self.reject("joint_states without the passive wheels' positions")
             return
         if not all_finite(angles):
             self.reject("non-finite encoder angle")
             return
-        t = stamp_to_sec(msg.header.stamp)
+        t = sec + nanosec * 1e-9
         order = self._order.check(t)
         if order == "stale":
             self.reject("encoder stamp not newer than the last")
@@ -112,7 +121,8 @@ class OdometryNode(OmniNode):
         px, py, pth = self._last_pose
         self._last_pose = (x, y, theta)
         out = Odometry()
-        out.header.stamp = msg.header.stamp
+        stamp = out.header.stamp
+        stamp.sec, stamp.nanosec = sec, nanosec
         out.header.frame_id = self._odom_frame
         out.child_frame_id = self._base_frame
         pose = out.pose.pose

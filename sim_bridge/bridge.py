@@ -27,9 +27,9 @@ from omni_msgs.msg import EndpointMatches, GroundTruth, GroundTruthRobot, MotorV
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from omni_runtime import matching, qos
+from omni_runtime import cdr, matching, qos
 from omni_runtime.names import FIELD_FRAME, parse_robot_namespace
-from omni_runtime.node import OmniNode, all_finite, sec_to_stamp, stamp_to_sec
+from omni_runtime.node import OmniNode, all_finite, sec_to_stamp
 from omni_runtime.params import Param, ParameterError
 from sim_bridge.lockstep import Lockstep, Voltages
 
@@ -102,8 +102,10 @@ class BridgeNode(OmniNode):
         self._clock_pub = self.create_publisher(ClockMsg, "/clock", qos.SENSOR)
         self._truth_pub = self.create_publisher(GroundTruth, "/sim/ground_truth", qos.STREAM)
         self._command_subs = [
+            # raw: the stamp and the three voltages are read from the bytes (omni_runtime.cdr)
             self.create_subscription(MotorVoltages, f"{ns}/motor_voltages",
-                                     functools.partial(self._on_voltages, ns), qos.COMMAND)
+                                     functools.partial(self._on_voltages, ns), qos.COMMAND,
+                                     raw=True)
             for ns in self.namespaces]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = 1.0 / p["rate"] if self._realtime else 0.02
@@ -196,12 +198,17 @@ class BridgeNode(OmniNode):
         self._publish_tick()
 
     # -- the loop ---------------------------------------------------------------------------
-    def _on_voltages(self, ns: str, msg: MotorVoltages) -> None:
+    def _on_voltages(self, ns: str, data: bytes) -> None:
+        try:
+            (sec, nanosec), voltages = cdr.motor_voltages(data)
+        except cdr.CdrError as err:
+            self.reject(f"{ns}: voltages that do not decode: {err}")
+            return
         if not self._started:  # nothing to answer yet; still count garbage
-            if not all_finite(list(msg.voltages)):
+            if not all_finite(voltages):
                 self.reject(f"{ns}: non-finite voltages")
             return
-        ok = self.lockstep.command(ns, stamp_to_sec(msg.header.stamp), list(msg.voltages),
+        ok = self.lockstep.command(ns, sec + nanosec * 1e-9, list(voltages),
                                    any_tick=self._realtime)
         if not ok:
             self.reject(f"{ns}: voltages refused (another tick's stamp, or non-finite)")
