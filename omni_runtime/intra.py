@@ -193,17 +193,19 @@ class IntraPublisher(Publisher):
             raise TypeError(f"Expected {self.msg_type}, got {type(msg)}")
         self._sequence += 1
         out = msg
+        # readers in other processes (always DDS where the process has no intra delivery)
+        remote = intra is None or self._latched or super().get_subscription_count() > 0
         if tap is not None and self._topic in tap.wanted:
-            if not raw:
+            if remote and not raw:
                 out = serialize_message(msg)  # once: DDS below takes the same bytes
-            tap.keep(self._topic, out, self._sequence)
+            tap.keep(self._topic, out, self._sequence)  # else serialized at the tap's flush
         if intra is None:
             super().publish(out)
             return
         if self._latched:
             self._kept.append((msg, self._sequence))
             super().publish(msg)
-        elif super().get_subscription_count() > 0:  # readers in other processes
+        elif remote:
             super().publish(out)
         for entry in intra.local_subscriptions(self):
             intra.enqueue(entry, msg, self._sequence)

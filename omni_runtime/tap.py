@@ -42,6 +42,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 
 from omni_runtime import qos
 from omni_runtime.per_context import PerContext
@@ -150,8 +151,11 @@ class Tap:
             nodes=sorted(n for n, made in self._nodes.items() if made),
             pending=sorted(n for n, made in self._nodes.items() if not made)))
 
-    def keep(self, topic: str, data: bytes, sequence: int) -> None:
-        """One published message of a wanted topic (its CDR bytes)."""
+    def keep(self, topic: str, data: Any, sequence: int) -> None:
+        """One published message of a wanted topic: its CDR bytes, or the message itself,
+        serialized at the next flush (published messages are never changed: omni_runtime.intra's
+        rule). Serializing a batch's messages together, type after type, costs less than one by
+        one between the callbacks, where every serialization runs with cold caches."""
         self._topics.append(topic)
         self._times.append(time.time_ns())
         self._sequences.append(sequence & 0xFFFFFFFF)
@@ -194,8 +198,9 @@ class Tap:
         msg.topics = self._topics
         msg.log_times = self._times
         msg.sequences = self._sequences
-        msg.sizes = [len(d) for d in self._data]
-        msg.data = b"".join(self._data)
+        data = [d if isinstance(d, bytes) else serialize_message(d) for d in self._data]
+        msg.sizes = [len(d) for d in data]
+        msg.data = b"".join(data)
         self._clear()
         self._pub.publish(msg)
 
