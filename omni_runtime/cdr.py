@@ -1,4 +1,4 @@
-"""Reading the two messages of the 100 Hz lockstep loop straight from their CDR bytes.
+"""The simulator's sensor messages built as CDR bytes, and the 100 Hz loop's read from them.
 
 Each tick every robot's odometry takes a ``sensor_msgs/JointState`` from the simulator (or the
 motor board), and the simulator takes a ``omni_msgs/MotorVoltages`` from every robot's control:
@@ -7,6 +7,10 @@ into a Python message (rcl's deserialization, then ``convert_to_py`` field by fi
 on this machine, one JointState a 2 ms apart (cold caches, as in a match): 125 us of the reader's
 main thread for the message against 50-60 us for the bytes. These readers subscribe raw and read
 the few fields they use here.
+
+Writing (the simulator): the fixed fields of a robot's JointState and Image after their stamp
+are built once (:func:`joint_state_head`, :func:`image_head`); each tick's message is the
+encapsulation, the stamp, that head and the values (:func:`serialized`), the pixels copied once.
 
 The layout is plain CDR as rmw_fastrtps writes it (XCDR1, little endian: encapsulation
 ``00 01 00 00``), each primitive aligned to its size counted from the end of the 4-byte
@@ -19,15 +23,70 @@ rejects them, as it rejects a malformed message).
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from typing import Any
 
+from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.serialization import deserialize_message
 
-__all__ = ["CdrError", "joint_state", "motor_voltages"]
+__all__ = ["CdrError", "image_head", "joint_state", "joint_state_head", "motor_voltages",
+           "serialized"]
 
-_PLAIN_LE = b"\x00\x01"
+_PLAIN_LE = b"\x00\x01\x00\x00"
+"""Encapsulation header of a serialized message: plain CDR, little endian (as rmw_fastrtps)."""
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
+
+
+class _Head:
+    """The fixed fields of a serialized message after its stamp, built once: each field aligned
+    to its size counted from the end of the encapsulation header, strings with their length
+    (NUL included) and NUL, padding zero. The stamp (sec, nanosec: 8 bytes) comes first, so the
+    head starts at offset 8."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = []
+        self.size = 8
+
+    def add(self, data: bytes) -> _Head:
+        self.parts.append(data)
+        self.size += len(data)
+        return self
+
+    def align(self, n: int) -> _Head:
+        return self.add(b"\0" * (-self.size % n))
+
+    def u32(self, value: int) -> _Head:
+        return self.align(4).add(_U32.pack(value))
+
+    def string(self, text: str) -> _Head:
+        data = text.encode() + b"\0"
+        return self.u32(len(data)).add(data)
+
+    def bytes(self) -> bytes:
+        return b"".join(self.parts)
+
+
+def joint_state_head(frame_id: str, names: Sequence[str]) -> bytes:
+    """``sensor_msgs/JointState``'s serialized fields between its stamp and its positions: the
+    header's frame id, the ``names``, the count of positions (one per name) and their padding."""
+    head = _Head().string(frame_id).u32(len(names))
+    for name in names:
+        head.string(name)
+    return head.u32(len(names)).align(8).bytes()
+
+
+def image_head(frame_id: str, height: int, width: int) -> bytes:
+    """``sensor_msgs/Image``'s (rgb8) serialized fields between its stamp and its pixel bytes."""
+    return (_Head().string(frame_id).u32(height).u32(width).string("rgb8").add(b"\0")
+            .u32(width * 3).u32(height * width * 3).bytes())
+
+
+def serialized(head: bytes, stamp: TimeMsg, *rest: bytes | memoryview) -> bytes:
+    """A serialized message: the encapsulation, the header's ``stamp``, the fixed ``head`` of
+    :func:`joint_state_head` or :func:`image_head`, then the ``rest`` (the packed positions and
+    the empty velocities and efforts; the pixel bytes)."""
+    return b"".join((_PLAIN_LE, _STAMP.pack(stamp.sec, stamp.nanosec), head, *rest))
 
 
 class CdrError(ValueError):
@@ -80,7 +139,7 @@ class _Reader:
 def _plain(data: bytes | memoryview) -> bool:
     if len(data) < 4:
         raise CdrError(f"{len(data)} bytes: no encapsulation header")
-    return bytes(data[:2]) == _PLAIN_LE
+    return bytes(data[:2]) == _PLAIN_LE[:2]
 
 
 def _rclpy_read(data: bytes | memoryview, msg_type: Any) -> Any:

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import threading
 import time
-import weakref
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -40,11 +39,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rclpy.subscription import Subscription
 
+from omni_runtime.per_context import PerContext
 from omni_runtime.tap import Tap
 
 __all__ = ["IntraProcess", "IntraPublisher", "enable", "for_context"]
 
-_registry: weakref.WeakKeyDictionary[Any, IntraProcess] = weakref.WeakKeyDictionary()
+_registry: PerContext[IntraProcess] = PerContext(lambda: IntraProcess())
 
 
 def enable(context: Any) -> IntraProcess:
@@ -52,10 +52,7 @@ def enable(context: Any) -> IntraProcess:
     caller has set :func:`~omni_runtime.dds_profile.process_profile`'s file as the Fast DDS
     default profile before the context's participant exists (``rclpy.init``), or every local
     message would arrive twice."""
-    intra = _registry.get(context)
-    if intra is None:
-        intra = _registry[context] = IntraProcess()
-    return intra
+    return _registry.enable(context)
 
 
 def for_context(context: Any) -> IntraProcess | None:

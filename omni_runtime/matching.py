@@ -60,7 +60,7 @@ class MatchReporter:
         self.pending: set[str] = set()
         self._settling: set[str] = set()
         self._pub: Any = None
-        self._last: tuple[Any, ...] | None = None
+        self._last: Any = None  # the last report sent
         self._type: Any = None
 
     def attach(self, node: Node) -> None:
@@ -123,11 +123,9 @@ class MatchReporter:
             msg = self.report()
         except Exception:  # an endpoint destroyed under the count (a node going away)
             return
-        state = (tuple(msg.nodes), tuple(msg.pending), tuple(msg.topics), tuple(msg.publisher),
-                 tuple(msg.matched))
-        if state == self._last:
+        if msg == self._last:
             return
-        self._last = state
+        self._last = msg
         self._pub.publish(msg)
 
     def close(self) -> None:

@@ -1,4 +1,5 @@
-"""One object of a kind per rclpy ``Context``: a process's tap, its match reporter."""
+"""One object of a kind per rclpy ``Context``: a process's intra-process bus, tap, match
+reporter."""
 
 from __future__ import annotations
 

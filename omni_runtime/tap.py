@@ -93,7 +93,7 @@ class Tap:
         self._topics: list[str] = []
         self._times: list[int] = []
         self._sequences: list[int] = []
-        self._data: list[bytes] = []
+        self._data: list[Any] = []  # CDR bytes, or messages serialized at the flush
         self._seq = 0
         self._node: Node | None = None
         self._pub: Any = None

@@ -20,14 +20,14 @@ same run. An image is due on the ticks :func:`omni_runtime.schedule.frame_due` g
 ``pose`` from the ground truth plus the chapter's AWGN (Fig. 6), standing in for localization when a
 test runs the control stack without vision.
 
-Encoders and images go out serialized (CDR built from the fields, :func:`serialized`;
-``Publisher.publish`` takes the bytes): the parts that never change (frame id, joint names,
-image size) are serialized once per robot, and a tick packs the stamp and the angles, an image
-adds its pixels with one copy. Building the message and having rclpy convert and serialize it
-cost more than Fast DDS's own send: per message, in the publishing thread, with one reader in
-another process (this session, loaded machine), ``JointState`` 215 -> 135 us and the 240 x 240
-``Image`` 350 -> 261 us (eight encoders every tick and eight images per camera tick). In a
-process with intra-process delivery (:mod:`omni_runtime.intra`, whose subscriptions share the
+Encoders and images go out serialized (CDR built from the fields,
+:func:`omni_runtime.cdr.serialized`; ``Publisher.publish`` takes the bytes): the parts that never
+change (frame id, joint names, image size) are serialized once per robot, and a tick packs the stamp
+and the angles, an image adds its pixels with one copy. Building the message and having rclpy
+convert and serialize it cost more than Fast DDS's own send: per message, in the publishing thread,
+with one reader in another process (this session, loaded machine), ``JointState`` 215 -> 135 us and
+the 240 x 240 ``Image`` 350 -> 261 us (eight encoders every tick and eight images per camera tick).
+In a process with intra-process delivery (:mod:`omni_runtime.intra`, whose subscriptions share the
 message object) the bridge publishes the messages themselves, built field by field.
 
     omni-sim [--ros-args -p camera_rate:=0.0 -p seed:=3 ...]
@@ -53,7 +53,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from omni_kinematics.geometry import RobotParams
 from omni_kinematics.node import ROBOT_PARAMS, robot_params_from
-from omni_runtime import qos
+from omni_runtime import cdr, qos
 from omni_runtime.convert import yaw_to_quaternion
 from omni_runtime.field import FieldGeometry
 from omni_runtime.intra import IntraPublisher
@@ -82,63 +82,9 @@ _TEAM_COLOUR = {"cyan": ColorRGBA(r=0.0, g=0.8, b=0.9, a=1.0),
 
 
 _ODOMETERS = ("odo1", "odo2", "odo3")
-_CDR_LE = b"\x00\x01\x00\x00"
-"""Encapsulation header of a serialized message: plain CDR, little endian (as rmw_fastrtps)."""
-_STAMP = struct.Struct("<iI")
 _POSITIONS = struct.Struct("<3d")
 _NO_VELOCITY_EFFORT = b"\0" * 8
 """JointState's velocity and effort: no elements (their counts, 8-aligned after the positions)."""
-
-
-class _CdrHead:
-    """The fixed fields of one robot's serialized sensor message after its stamp, built once: CDR
-    (the layout rmw_fastrtps writes and reads), each field aligned to its size counted from the
-    end of the encapsulation header, strings with their length (NUL included) and NUL, padding
-    zero. The stamp (sec, nanosec: 8 bytes) comes first, so the head starts at offset 8."""
-
-    def __init__(self) -> None:
-        self.parts: list[bytes] = []
-        self.size = 8
-
-    def add(self, data: bytes) -> _CdrHead:
-        self.parts.append(data)
-        self.size += len(data)
-        return self
-
-    def align(self, n: int) -> _CdrHead:
-        return self.add(b"\0" * (-self.size % n))
-
-    def u32(self, value: int) -> _CdrHead:
-        return self.align(4).add(struct.pack("<I", value))
-
-    def string(self, text: str) -> _CdrHead:
-        data = text.encode() + b"\0"
-        return self.u32(len(data)).add(data)
-
-    def bytes(self) -> bytes:
-        return b"".join(self.parts)
-
-
-def joint_state_head(frame_id: str) -> bytes:
-    """``sensor_msgs/JointState``'s serialized fields between its stamp and its three positions:
-    the header's frame id, the names ``odo1..3``, the count of positions and their padding."""
-    head = _CdrHead().string(frame_id).u32(len(_ODOMETERS))
-    for name in _ODOMETERS:
-        head.string(name)
-    return head.u32(len(_ODOMETERS)).align(8).bytes()
-
-
-def image_head(frame_id: str, height: int, width: int) -> bytes:
-    """``sensor_msgs/Image``'s (rgb8) serialized fields between its stamp and its pixel bytes."""
-    return (_CdrHead().string(frame_id).u32(height).u32(width).string("rgb8").add(b"\0")
-            .u32(width * 3).u32(height * width * 3).bytes())
-
-
-def serialized(head: bytes, stamp: TimeMsg, *rest: bytes | memoryview) -> bytes:
-    """A serialized message: the encapsulation, the header's ``stamp``, the fixed ``head`` of
-    :func:`joint_state_head` or :func:`image_head`, then the ``rest`` (three packed positions and
-    no velocities or efforts; the pixel bytes)."""
-    return b"".join((_CDR_LE, _STAMP.pack(stamp.sec, stamp.nanosec), head, *rest))
 
 
 def _bridge_params() -> tuple[Param, ...]:
@@ -245,8 +191,8 @@ class SimBridgeNode(BridgeNode):
         self._serialized = not any(isinstance(pub, IntraPublisher) and pub.intra is not None
                                    for pub in (*self._joints.values(), *self._images.values()))
         size = p["camera_size"]
-        self._heads = {ns: (joint_state_head(f"{key}/base_link"),
-                            image_head(f"{key}/base_link", size, size))
+        self._heads = {ns: (cdr.joint_state_head(f"{key}/base_link", _ODOMETERS),
+                            cdr.image_head(f"{key}/base_link", size, size))
                        for ns, key in self._keys.items()}
         #: per robot, the kicker state last sent and its sim time
         self._kicker_sent: dict[str, tuple[Any, float]] = {}
@@ -321,8 +267,8 @@ class SimBridgeNode(BridgeNode):
         publisher sends to DDS only (module docstring), else as the message."""
         angles = self.world.encoder_angles(key)
         if self._serialized:
-            return serialized(self._heads[ns][0], stamp, _POSITIONS.pack(*angles),
-                              _NO_VELOCITY_EFFORT)
+            return cdr.serialized(self._heads[ns][0], stamp, _POSITIONS.pack(*angles),
+                                  _NO_VELOCITY_EFFORT)
         js = JointState()
         js.header.stamp = stamp
         js.header.frame_id = f"{key}/base_link"
@@ -339,7 +285,7 @@ class SimBridgeNode(BridgeNode):
         others = [d for o, d in discs.items() if o != ns]
         frame = self._camera.render(pose[:3], others, (ball[0], ball[1], ball[2]))
         if self._serialized:  # the pixels are copied once, into the serialized message
-            return serialized(self._heads[ns][1], stamp, frame.data)
+            return cdr.serialized(self._heads[ns][1], stamp, frame.data)
         msg = Image()
         msg.header.stamp = stamp
         msg.header.frame_id = f"{key}/base_link"

@@ -28,10 +28,11 @@ from sensor_msgs.msg import Image, JointState
 from omni_kinematics.dynamics import OmniDynamics
 from omni_kinematics.geometry import RobotParams
 from omni_runtime import intra, qos
+from omni_runtime.cdr import image_head, joint_state_head, serialized
 from omni_runtime.node import stamp_to_sec
 from omni_runtime.schedule import frame_due
 from omni_runtime.testing import RosHarness
-from sim_bridge.node import SimBridgeNode, image_head, joint_state_head, serialized
+from sim_bridge.node import SimBridgeNode
 
 NS = "/cyan/r1"
 
@@ -277,7 +278,8 @@ def test_serialized_encoders_and_images_read_back_as_built(frame_id: str) -> Non
     for _ in range(20):
         stamp = Time(sec=int(rng.integers(-2**31, 2**31)), nanosec=int(rng.integers(0, 10**9)))
         angles = tuple(float(v) for v in rng.normal(0.0, 1e3, 3))
-        js = deserialize_message(serialized(joint_state_head(frame_id), stamp,
+        js = deserialize_message(serialized(joint_state_head(frame_id, ("odo1", "odo2", "odo3")),
+                                            stamp,
                                             struct.pack("<3d", *angles), b"\0" * 8), JointState)
         assert (js.header.stamp, js.header.frame_id) == (stamp, frame_id)
         assert (list(js.name), tuple(js.position)) == (["odo1", "odo2", "odo3"], angles)
