@@ -39,7 +39,7 @@ def main() -> int:
     profiler = cProfile.Profile(time.thread_time)  # CPU of the spinning thread, not wall
     code = profiler.runcall(run_nodes, specs, ros_args, executor=executor)
     Path(out).mkdir(parents=True, exist_ok=True)
-    profiler.dump_stats(Path(out) / f"{args.group.replace('/', '.')}.prof")
+    profiler.dump_stats(Path(out) / f"{args.group.strip('/').replace('/', '.')}.prof")
     return code
 
 

@@ -11,13 +11,18 @@ first 18 role assignments. A volatile reader matched late never gets what was pu
 
 How:
 
-- Every process run by :func:`omni_runtime.process.run_nodes` has a :class:`MatchReporter`,
-  attached to its first node. Every :data:`PERIOD` (wall time) it counts, for every publisher
-  and subscription of the process's nodes, the peers it is matched with (the process's own,
-  delivered intra-process, included: :mod:`omni_runtime.intra`), and latches an
-  ``omni_msgs/EndpointMatches`` on :data:`TOPIC` when that changed. Nodes still being made,
-  and nodes that say they have not settled (:meth:`MatchReporter.set_pending`: a recorder still
-  deciding how to take a topic), are listed as pending.
+- Every process run by :func:`omni_runtime.process.run_nodes` has a :class:`MatchReporter`, attached
+  to its first node. Every :data:`PERIOD` (wall time) it counts, for every publisher and
+  subscription of the process's nodes, the peers it is matched with (the process's own, delivered
+  intra-process, included: :mod:`omni_runtime.intra`), and latches an ``omni_msgs/EndpointMatches``
+  on :data:`TOPIC` when that changed. While the count stays the same the next one comes twice as
+  late, up to :data:`MAX_PERIOD`; a change, a node made or a node's pending flag set brings it back
+  to :data:`PERIOD`. A count walks every endpoint (about 40 in a robot's process, each a call into
+  Fast DDS: 0.7 ms a count), so counting every :data:`PERIOD` all match long cost 0.7 % of the
+  match's CPU; the graph settles before the start, and what matters after it (a peer going or
+  coming) is still reported. Nodes still being made, and nodes that say they have not settled
+  (:meth:`MatchReporter.set_pending`: a recorder still deciding how to take a topic), are listed as
+  pending.
 - The simulator (:class:`sim_bridge.bridge.BridgeNode`) keeps the newest report of every
   process and, besides its own checks, starts only when :func:`unmatched` finds nothing: every
   endpoint matched with as many peers as its own (settled) view of the graph shows on that
@@ -32,6 +37,7 @@ from __future__ import annotations
 
 import os
 import socket
+import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -41,11 +47,13 @@ from rclpy.node import Node
 from omni_runtime import qos
 from omni_runtime.per_context import PerContext
 
-__all__ = ["PERIOD", "TOPIC", "MatchReporter", "enable", "for_context", "unmatched"]
+__all__ = ["MAX_PERIOD", "PERIOD", "TOPIC", "MatchReporter", "enable", "for_context", "unmatched"]
 
 TOPIC = "/_graph/matches"
 PERIOD = 0.5
-"""Wall seconds between two counts of a process's matches."""
+"""Wall seconds between two counts of a process's matches while they change."""
+MAX_PERIOD = 8.0
+"""Wall seconds at most between two counts of matches that stay the same."""
 _reporters: PerContext[MatchReporter] = PerContext(lambda: MatchReporter())
 enable = _reporters.enable
 for_context = _reporters.get
@@ -61,6 +69,8 @@ class MatchReporter:
         self._settling: set[str] = set()
         self._pub: Any = None
         self._last: Any = None  # the last report sent
+        self._interval = PERIOD  # wall seconds from this count to the next
+        self._due = 0.0  # time.monotonic() of the next count
         self._type: Any = None
 
     def attach(self, node: Node) -> None:
@@ -72,7 +82,7 @@ class MatchReporter:
         self._type = EndpointMatches
         # rclpy's own create_publisher: neither tapped nor intra-process
         self._pub = Node.create_publisher(node, EndpointMatches, TOPIC, qos.LATCHED)
-        node.create_timer(PERIOD, self.update, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        node.create_timer(PERIOD, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def node_started(self, name: str) -> None:
         self.pending.add(name)
@@ -83,7 +93,8 @@ class MatchReporter:
         self.update()
 
     def set_pending(self, name: str, pending: bool) -> None:
-        """Node ``name`` has (not) settled; reported at the next count."""
+        """Node ``name`` has (not) settled; reported at the next count, within :data:`PERIOD`."""
+        self._due = 0.0
         if pending:
             self._settling.add(name)
         else:
@@ -115,15 +126,24 @@ class MatchReporter:
         msg.matched = [m for _, _, m in entries]
         return msg
 
+    def _on_timer(self) -> None:
+        if time.monotonic() >= self._due:
+            self.update()
+
     def update(self) -> None:
-        """Count the matches; latch a report if they or the nodes changed."""
+        """Count the matches now; latch a report if they or the nodes changed. The next count
+        comes :data:`PERIOD` later after a change, twice the last interval (up to
+        :data:`MAX_PERIOD`) after none (module docstring)."""
         if self._pub is None:
             return
         try:
             msg = self.report()
         except Exception:  # an endpoint destroyed under the count (a node going away)
             return
-        if msg == self._last:
+        same = msg == self._last
+        self._interval = min(2.0 * self._interval, MAX_PERIOD) if same else PERIOD
+        self._due = time.monotonic() + self._interval
+        if same:
             return
         self._last = msg
         self._pub.publish(msg)

@@ -18,6 +18,7 @@ from typing import Any, cast
 import yaml
 from omni_msgs.msg import EndpointMatches, MotionGoal
 from rcl_interfaces.msg import Log
+from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -156,3 +157,36 @@ def test_a_peer_that_never_matches_holds_the_start_until_the_timeout_which_names
     # written by the bridge before tick 0: its writer's clock orders the two
     assert warned, (tmp_path / "process.log").read_text()[-2000:]
     assert warned[0] < ticks[0]
+
+
+def test_counts_come_later_while_nothing_changes_and_at_once_after_a_change(
+        ros: RosHarness) -> None:
+    reports = ros.subscribe(EndpointMatches, matching.TOPIC, qos.ANNOUNCEMENTS)
+    node = ros.add_node(Node, "reporting")
+    reporter = matching.MatchReporter()
+    reporter.attach(node)
+    reporter.node_made(node)  # counts, a change: the next count a PERIOD later
+    first = reports.wait(lambda m: "/reporting" in m.nodes, timeout=10.0, what="the first report")
+    assert "/test_harness" not in first.nodes
+    intervals = []
+    for _ in range(6):
+        reporter.update()  # the same count every time
+        intervals.append(reporter._interval)
+    assert intervals == [1.0, 2.0, 4.0, 8.0, 8.0, 8.0]
+    assert matching.MAX_PERIOD == 8.0
+    ros.spin_for(1.0)  # the timer fires twice; the next count is 8 s away
+    assert len(reports.messages) == 1
+    # a new endpoint: counted at the next due count, reported, and the interval starts over
+    node.create_subscription(JointState, "/new_topic", lambda _m: None, qos.SENSOR)
+    reporter.update()
+    assert reporter._interval == matching.PERIOD
+    second = reports.wait(lambda m: "/new_topic" in m.topics, timeout=10.0,
+                          what="the report with the new subscription")
+    assert _entries(second)[("/new_topic", False)] == 0
+    # a node that says it has not settled: the timer's next firing counts at once
+    for _ in range(3):
+        reporter.update()
+    reporter.set_pending("/reporting", True)
+    reports.wait(lambda m: m.pending == ["/reporting"], timeout=5.0 * matching.PERIOD,
+                 what="the pending node reported within a period, not after the back-off")
+    reporter.close()
