@@ -85,9 +85,9 @@ class OdometryNode(OmniNode):
         # raw: the few fields used are read from the bytes (omni_runtime.cdr: the message
         # rclpy would build costs more than the whole odometry step)
         self.create_subscription(JointState, "joint_states", self._on_joints, qos.SENSOR,
-                                 raw=True)
+                                 raw=True, local_messages=True)
 
-    def _on_joints(self, data: bytes) -> None:
+    def _on_joints(self, data: bytes | JointState) -> None:
         try:
             (sec, nanosec), names, positions = cdr.joint_state(data)
         except cdr.CdrError as err:

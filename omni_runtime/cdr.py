@@ -8,6 +8,19 @@ on this machine, one JointState a 2 ms apart (cold caches, as in a match): 125 u
 main thread for the message against 50-60 us for the bytes. These readers subscribe raw and read
 the few fields they use here.
 
+The world model takes every robot's ``omni_msgs/LocalWorld`` (4 x 30 a second per team) and each
+robot's role engine the team's ``omni_msgs/TeamWorldModel`` (30 a second): nested messages whose
+Python objects cost rclpy far more than their bytes. In a 4v4 match (this machine, a slow hour,
+main thread per take): 240 us a LocalWorld and 300 us a TeamWorldModel; warm, 91 and 71 us for
+the message against about 25 and 20 us read here. :func:`local_world` and
+:func:`team_world_model` give the message's fields as attributes under the message's own names
+(``SimpleNamespace`` views: sequences of messages as lists, fixed arrays as tuples), so the code
+that reads the message reads the view unchanged; the header's stamp is a
+``builtin_interfaces/Time``, which an outgoing message can take.
+
+Every reader also takes the message itself (what :mod:`omni_runtime.intra` hands a subscription
+made with ``local_messages=True`` by a publisher in the same process) and reads it the same way.
+
 Writing (the simulator): the fixed fields of a robot's JointState and Image after their stamp
 are built once (:func:`joint_state_head`, :func:`image_head`); each tick's message is the
 encapsulation, the stamp, that head and the values (:func:`serialized`), the pixels copied once.
@@ -22,15 +35,17 @@ rejects them, as it rejects a malformed message).
 
 from __future__ import annotations
 
+import importlib
 import struct
 from collections.abc import Sequence
+from types import SimpleNamespace as View
 from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.serialization import deserialize_message
 
-__all__ = ["CdrError", "image_head", "joint_state", "joint_state_head", "motor_voltages",
-           "serialized"]
+__all__ = ["CdrError", "image_head", "joint_state", "joint_state_head", "local_world",
+           "motor_voltages", "serialized", "team_world_model"]
 
 _PLAIN_LE = b"\x00\x01\x00\x00"
 """Encapsulation header of a serialized message: plain CDR, little endian (as rmw_fastrtps)."""
@@ -112,11 +127,34 @@ class _Reader:
         self.pos += 4
         return int(value)
 
+    def u8(self) -> int:
+        self._need(1)
+        value = self.data[self.pos]
+        self.pos += 1
+        return int(value)
+
+    def boolean(self) -> bool:
+        return self.u8() != 0
+
     def stamp(self) -> tuple[int, int]:
-        self._need(8)  # at offset 0: aligned
+        self.align(4)  # a header's stamp is at offset 0: aligned already
+        self._need(8)
         sec, nanosec = _STAMP.unpack_from(self.data, self.pos)
         self.pos += 8
         return int(sec), int(nanosec)
+
+    def time(self) -> Any:
+        """A ``builtin_interfaces/Time``."""
+        return _time(*self.stamp())
+
+    def count(self, least_bytes: int) -> int:
+        """A sequence's length, refused where its elements of ``least_bytes`` each could not
+        fit in what is left (a garbled count would otherwise make a huge list)."""
+        n = self.u32()
+        if n * least_bytes > len(self.data) - self.pos:
+            raise CdrError(f"{n} elements of at least {least_bytes} bytes in the "
+                           f"{len(self.data) - self.pos} bytes left")
+        return n
 
     def string(self) -> str:
         n = self.u32()
@@ -149,13 +187,21 @@ def _rclpy_read(data: bytes | memoryview, msg_type: Any) -> Any:
         raise CdrError(f"not a {msg_type.__name__}: {err}") from None
 
 
-def joint_state(data: bytes | memoryview) -> tuple[tuple[int, int], list[str], tuple[float, ...]]:
+def _message(data: Any, module: str, name: str) -> Any:
+    """The message ``data`` is, or holds in another encapsulation than plain CDR (read by
+    rclpy); None for plain CDR bytes, which the caller reads."""
+    if not isinstance(data, (bytes, memoryview)):
+        return data  # the message itself, from a publisher in this process
+    if _plain(data):
+        return None
+    return _rclpy_read(data, getattr(importlib.import_module(module), name))
+
+
+def joint_state(data: Any) -> tuple[tuple[int, int], list[str], tuple[float, ...]]:
     """``(stamp (sec, nanosec), names, positions)`` of a serialized ``sensor_msgs/JointState``
     (the header's frame id, the velocities and the efforts are skipped)."""
-    if not _plain(data):
-        from sensor_msgs.msg import JointState
-
-        msg: Any = _rclpy_read(data, JointState)
+    msg = _message(data, "sensor_msgs.msg", "JointState")
+    if msg is not None:
         return (msg.header.stamp.sec, msg.header.stamp.nanosec), list(msg.name), \
             tuple(msg.position)
     r = _Reader(data)
@@ -171,12 +217,10 @@ def joint_state(data: bytes | memoryview) -> tuple[tuple[int, int], list[str], t
     return stamp, names, positions
 
 
-def motor_voltages(data: bytes | memoryview) -> tuple[tuple[int, int], tuple[float, float, float]]:
+def motor_voltages(data: Any) -> tuple[tuple[int, int], tuple[float, float, float]]:
     """``(stamp (sec, nanosec), voltages)`` of a serialized ``omni_msgs/MotorVoltages``."""
-    if not _plain(data):
-        from omni_msgs.msg import MotorVoltages
-
-        msg: Any = _rclpy_read(data, MotorVoltages)
+    msg = _message(data, "omni_msgs.msg", "MotorVoltages")
+    if msg is not None:
         v = msg.voltages
         return (msg.header.stamp.sec, msg.header.stamp.nanosec), (float(v[0]), float(v[1]),
                                                                     float(v[2]))
@@ -185,3 +229,99 @@ def motor_voltages(data: bytes | memoryview) -> tuple[tuple[int, int], tuple[flo
     r.string()  # frame id
     a, b, c = r.doubles(3)
     return stamp, (a, b, c)
+
+
+def _header(r: _Reader) -> View:
+    stamp = r.time()
+    return View(stamp=stamp, frame_id=r.string())
+
+
+def _time(sec: int, nanosec: int) -> Any:
+    t = TimeMsg()  # no arguments: the fast constructor
+    t.sec, t.nanosec = sec, nanosec
+    return t
+
+
+def _world_object_layouts() -> list[struct.Struct]:
+    """A WorldObject's bytes (kind u8, id u32, position, velocity and covariance[4] as ten
+    f64, confidence f32, last_seen i32 + u32) as one struct for each offset modulo 8 it can
+    start at: the padding before the id and before the doubles depends on it."""
+    out = []
+    for start in range(8):
+        at_id = start + 1 + (-(start + 1) % 4)
+        at_doubles = at_id + 4 + (-(at_id + 4) % 8)
+        out.append(struct.Struct(f"<B{at_id - start - 1}xI{at_doubles - at_id - 4}x10dfiI"))
+    return out
+
+
+_WORLD_OBJECT = _world_object_layouts()
+_POSE_TWIST = struct.Struct("<49df")  # pose (7 f64), covariance (36), twist (6), a f32
+_ROBOT_STATE = struct.Struct("<6df2B2xiI")  # after the name, 8-aligned: the rest of a RobotState
+
+
+def _unpack(r: _Reader, layout: struct.Struct) -> tuple[Any, ...]:
+    r._need(layout.size)
+    values = layout.unpack_from(r.data, r.pos)
+    r.pos += layout.size
+    return values
+
+
+def _world_object(r: _Reader) -> View:
+    """An ``omni_msgs/WorldObject``'s fields."""
+    kind, ident, px, py, pz, vx, vy, vz, c0, c1, c2, c3, confidence, sec, nanosec = _unpack(
+        r, _WORLD_OBJECT[(r.pos - 4) % 8])
+    return View(kind=kind, id=ident, position=View(x=px, y=py, z=pz),
+                velocity=View(x=vx, y=vy, z=vz), covariance=(c0, c1, c2, c3),
+                confidence=confidence, last_seen=_time(sec, nanosec))
+
+
+def local_world(data: Any) -> Any:
+    """The fields of a serialized ``omni_msgs/LocalWorld`` (module docstring), or the message
+    (another encapsulation; or given the message)."""
+    msg = _message(data, "omni_msgs.msg", "LocalWorld")
+    if msg is not None:
+        return msg
+    r = _Reader(data)
+    header = _header(r)
+    team, robot = r.string(), r.string()
+    r.align(8)
+    v = _unpack(r, _POSE_TWIST)
+    ball = _world_object(r)
+    ball_visible = r.boolean()
+    obstacles = [_world_object(r) for _ in range(r.count(_WORLD_OBJECT[0].size))]
+    return View(header=header, team=team, robot=robot,
+                pose=View(pose=View(position=View(x=v[0], y=v[1], z=v[2]),
+                                    orientation=View(x=v[3], y=v[4], z=v[5], w=v[6])),
+                          covariance=v[7:43]),
+                velocity=View(linear=View(x=v[43], y=v[44], z=v[45]),
+                              angular=View(x=v[46], y=v[47], z=v[48])),
+                pose_confidence=v[49], ball=ball, ball_visible=ball_visible,
+                obstacles=obstacles, has_ball=r.boolean())
+
+
+def _robot_state(r: _Reader) -> View:
+    """An ``omni_msgs/RobotState``'s fields."""
+    name = r.string()
+    r.align(8)
+    x, y, theta, vx, vy, omega, confidence, active, has_ball, sec, nanosec = _unpack(
+        r, _ROBOT_STATE)
+    return View(name=name, x=x, y=y, theta=theta, vx=vx, vy=vy, omega=omega,
+                confidence=confidence, active=active != 0, has_ball=has_ball != 0,
+                last_report=_time(sec, nanosec))
+
+
+def team_world_model(data: Any) -> Any:
+    """The fields of a serialized ``omni_msgs/TeamWorldModel`` (module docstring), or the
+    message (another encapsulation; or given the message)."""
+    msg = _message(data, "omni_msgs.msg", "TeamWorldModel")
+    if msg is not None:
+        return msg
+    r = _Reader(data)
+    header = _header(r)
+    team = r.string()
+    robots = [_robot_state(r) for _ in range(r.count(5 + _ROBOT_STATE.size))]
+    ball = _world_object(r)
+    ball_known = r.boolean()
+    opponents = [_world_object(r) for _ in range(r.count(_WORLD_OBJECT[0].size))]
+    return View(header=header, team=team, robots=robots, ball=ball, ball_known=ball_known,
+                opponents=opponents, possession=r.u8())

@@ -80,7 +80,8 @@ class _LocalSub:
         self.callback = sub.callback
         self.msg_type = sub.msg_type
         self.qos = sub.qos_profile
-        self.raw = sub.raw
+        # bytes for a raw subscription, unless it takes the message from this process
+        self.raw = sub.raw and not getattr(sub, "local_messages", False)
         self.with_info = sub._callback_type is not Subscription.CallbackType.MessageOnly
         self.alive = True
 

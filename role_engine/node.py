@@ -30,7 +30,7 @@ from omni_msgs.msg import (
 
 from omni_control.goals import Limits
 from omni_kinematics.geometry import wrap_angle
-from omni_runtime import qos
+from omni_runtime import cdr, qos
 from omni_runtime.convert import quaternion_to_yaw
 from omni_runtime.field import FieldGeometry
 from omni_runtime.names import FIELD_FRAME, parse_robot_namespace
@@ -106,8 +106,9 @@ class RoleEngineNode(OmniNode):
         self._status_pub = self.create_publisher(RoleStatus, "role_status", qos.STATE)
         self.create_subscription(RoleAssignment, f"{team}/role_assignment", self._on_roles,
                                  qos.LATCHED)
+        # raw: read by omni_runtime.cdr (rclpy's TeamWorldModel costs over twice as much)
         self.create_subscription(TeamWorldModel, f"{team}/team_world_model", self._on_world,
-                                 qos.STATE)
+                                 qos.STATE, raw=True, local_messages=True)
         self.create_subscription(PoseWithCovarianceStamped, "pose", self._on_pose, qos.SENSOR)
         self.create_subscription(KickerState, "kicker_state", self._on_kicker, qos.STATE)
         self.create_subscription(MotionStatus, "motion_status", self._on_status, qos.STATE)
@@ -151,8 +152,13 @@ class RoleEngineNode(OmniNode):
         self._attack_sign = 1.0 if (self.team == "cyan") == cyan_attacks_plus_x else -1.0
 
     # -- the tick ---------------------------------------------------------------------------
-    def _on_world(self, msg: TeamWorldModel) -> None:
+    def _on_world(self, data: bytes | TeamWorldModel) -> None:
         if self._pose is None:
+            return
+        try:
+            msg = cdr.team_world_model(data)
+        except cdr.CdrError as err:
+            self.reject(f"team world model that does not decode: {err}")
             return
         t = stamp_to_sec(msg.header.stamp)
         ball = (msg.ball.position.x, msg.ball.position.y) if msg.ball_known else None

@@ -105,7 +105,7 @@ class BridgeNode(OmniNode):
             # raw: the stamp and the three voltages are read from the bytes (omni_runtime.cdr)
             self.create_subscription(MotorVoltages, f"{ns}/motor_voltages",
                                      functools.partial(self._on_voltages, ns), qos.COMMAND,
-                                     raw=True)
+                                     raw=True, local_messages=True)
             for ns in self.namespaces]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = 1.0 / p["rate"] if self._realtime else 0.02
@@ -198,7 +198,7 @@ class BridgeNode(OmniNode):
         self._publish_tick()
 
     # -- the loop ---------------------------------------------------------------------------
-    def _on_voltages(self, ns: str, data: bytes) -> None:
+    def _on_voltages(self, ns: str, data: bytes | MotorVoltages) -> None:
         try:
             (sec, nanosec), voltages = cdr.motor_voltages(data)
         except cdr.CdrError as err:

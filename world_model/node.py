@@ -28,7 +28,7 @@ from typing import Any
 from builtin_interfaces.msg import Time as TimeMsg
 from omni_msgs.msg import LocalWorld, RobotState, TeamWorldModel, WorldObject
 
-from omni_runtime import qos
+from omni_runtime import cdr, qos
 from omni_runtime.convert import quaternion_to_yaw
 from omni_runtime.names import FIELD_FRAME, ROBOTS, TEAMS, robot_namespace, team_namespace
 from omni_runtime.node import OmniNode, StampOrder, sec_to_stamp, stamp_to_sec
@@ -213,8 +213,9 @@ class WorldModelNode(OmniNode):
         self._pub = self.create_publisher(
             TeamWorldModel, f"{team_namespace(team)}/team_world_model", qos.STATE)
         for robot, topic in zip(robots, topics, strict=True):
+            # raw: read by omni_runtime.cdr (rclpy's LocalWorld costs some 3 times as much)
             self.create_subscription(LocalWorld, topic, partial(self._on_world, robot),
-                                     qos.STATE)
+                                     qos.STATE, raw=True, local_messages=True)
 
     def on_parameters_changed(self, names: list[str]) -> None:
         try:
@@ -232,9 +233,13 @@ class WorldModelNode(OmniNode):
         return values
 
     # -- input ----------------------------------------------------------------------------
-    def _on_world(self, robot: str, msg: LocalWorld) -> None:
+    def _on_world(self, robot: str, data: bytes | LocalWorld) -> None:
         try:
+            msg = cdr.local_world(data)
             report = report_from_msg(msg)
+        except cdr.CdrError as err:
+            self.reject(f"local world of {robot} that does not decode: {err}")
+            return
         except ReportError as err:
             self.reject(str(err))
             return

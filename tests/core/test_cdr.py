@@ -1,4 +1,5 @@
-"""omni_runtime.cdr reads what rclpy writes: JointState and MotorVoltages from their bytes."""
+"""omni_runtime.cdr reads what rclpy writes: JointState, MotorVoltages, LocalWorld and
+TeamWorldModel from their bytes, and the same from the messages themselves."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from omni_msgs.msg import MotorVoltages
-from rclpy.serialization import serialize_message
+from omni_msgs.msg import LocalWorld, MotorVoltages, RobotState, TeamWorldModel, WorldObject
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from omni_runtime import cdr
@@ -53,6 +54,99 @@ def test_motor_voltages_read_back_as_rclpy_wrote_them() -> None:
         ["nan", "1.0", "inf"]  # read as they are: the caller refuses them
 
 
+def _text(rng: np.random.Generator) -> str:
+    return "".join(rng.choice(list("abcé€0/_"), int(rng.integers(0, 9))))
+
+
+def _world_object(rng: np.random.Generator) -> WorldObject:
+    o = WorldObject(kind=int(rng.integers(0, 256)), id=int(rng.integers(0, 2**32)))
+    o.position.x, o.position.y, o.position.z = (float(v) for v in rng.normal(0, 5, 3))
+    o.velocity.x, o.velocity.y, o.velocity.z = (float(v) for v in rng.normal(0, 2, 3))
+    o.covariance = [float(v) for v in rng.normal(0, 1, 4)]
+    o.confidence = float(rng.random())
+    o.last_seen.sec, o.last_seen.nanosec = int(rng.integers(-2**31, 2**31)), \
+        int(rng.integers(0, 10**9))
+    return o
+
+
+def _local_world(rng: np.random.Generator) -> LocalWorld:
+    m = LocalWorld(team=_text(rng), robot=_text(rng), pose_confidence=float(rng.random()),
+                   ball_visible=bool(rng.random() < 0.5), has_ball=bool(rng.random() < 0.5))
+    m.header.stamp.sec, m.header.stamp.nanosec = int(rng.integers(0, 2**31)), \
+        int(rng.integers(0, 10**9))
+    m.header.frame_id = _text(rng)
+    p = m.pose.pose
+    p.position.x, p.position.y, p.position.z = (float(v) for v in rng.normal(0, 5, 3))
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = \
+        (float(v) for v in rng.normal(0, 1, 4))
+    m.pose.covariance = [float(v) for v in rng.normal(0, 1, 36)]
+    t = m.velocity
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = \
+        (float(v) for v in rng.normal(0, 1, 6))
+    m.ball = _world_object(rng)
+    m.obstacles = [_world_object(rng) for _ in range(int(rng.integers(0, 12)))]
+    return m
+
+
+def _team_world_model(rng: np.random.Generator) -> TeamWorldModel:
+    m = TeamWorldModel(team=_text(rng), ball_known=bool(rng.random() < 0.5),
+                       possession=int(rng.integers(0, 256)))
+    m.header.stamp.sec = int(rng.integers(0, 2**31))
+    m.header.frame_id = _text(rng)
+    for _ in range(int(rng.integers(0, 6))):
+        x, y, th, vx, vy, w = (float(v) for v in rng.normal(0, 3, 6))
+        r = RobotState(name=_text(rng), x=x, y=y, theta=th, vx=vx, vy=vy, omega=w,
+                       confidence=float(rng.random()), active=bool(rng.random() < 0.5),
+                       has_ball=bool(rng.random() < 0.5))
+        r.last_report.nanosec = int(rng.integers(0, 10**9))
+        m.robots.append(r)
+    m.ball = _world_object(rng)
+    m.opponents = [_world_object(rng) for _ in range(int(rng.integers(0, 8)))]
+    return m
+
+
+def _same_fields(view: Any, msg: Any, path: str = "msg") -> None:
+    """Every field of ``msg`` (a message as rclpy reads it) is in ``view`` under its name with
+    the same value; sequences and arrays element by element."""
+    for name in msg.get_fields_and_field_types():
+        want, got = getattr(msg, name), getattr(view, name)
+        if hasattr(want, "get_fields_and_field_types"):
+            _same_fields(got, want, f"{path}.{name}")
+        elif isinstance(want, list) and want and hasattr(want[0], "get_fields_and_field_types"):
+            assert len(got) == len(want), f"{path}.{name}"
+            for i, (g, w) in enumerate(zip(got, want, strict=True)):
+                _same_fields(g, w, f"{path}.{name}[{i}]")
+        elif isinstance(want, (list, tuple, np.ndarray)) or type(want).__name__ == "array":
+            assert list(got) == list(want), f"{path}.{name}: {got} != {want}"
+        else:
+            assert type(got) is type(want) and got == want, f"{path}.{name}: {got!r} != {want!r}"
+
+
+@pytest.mark.parametrize("make, read, msg_type", [
+    (_local_world, cdr.local_world, LocalWorld),
+    (_team_world_model, cdr.team_world_model, TeamWorldModel)])
+def test_world_models_read_back_as_rclpy_reads_them(make: Any, read: Any, msg_type: Any) -> None:
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        data = serialize_message(make(rng))
+        view = read(data)
+        _same_fields(view, deserialize_message(data, msg_type))
+        # the header's stamp is a real Time: an outgoing message takes it
+        assert type(view.header.stamp).__name__ == "Time"
+    m = make(rng)
+    assert read(m) is m  # the message itself, from a publisher in the process
+
+
+def test_the_message_itself_reads_as_its_bytes() -> None:
+    rng = np.random.default_rng(7)
+    m = _joint_state(rng)
+    assert cdr.joint_state(m) == cdr.joint_state(serialize_message(m))
+    v = MotorVoltages(voltages=[1.0, -2.5, 3.0])
+    v.header.stamp.sec = 9
+    assert cdr.motor_voltages(v) == cdr.motor_voltages(serialize_message(v)) == \
+        ((9, 0), (1.0, -2.5, 3.0))
+
+
 def _reads(read: Any, data: bytes) -> bool:
     try:
         read(data)
@@ -66,7 +160,13 @@ def test_cut_or_garbled_bytes_raise_cdr_error_never_anything_else() -> None:
     m.header.frame_id = "cyan/r1/base_link"
     whole = serialize_message(m)
     v = serialize_message(MotorVoltages(voltages=[1.0, 2.0, 3.0]))
-    for data, read in ((whole, cdr.joint_state), (v, cdr.motor_voltages)):
+    rng = np.random.default_rng(8)
+    lw, twm = _local_world(rng), _team_world_model(rng)
+    lw.obstacles, twm.opponents = [*lw.obstacles[:2], _world_object(rng)], [_world_object(rng)]
+    twm.robots = [RobotState(name="r1")]
+    for data, read in ((whole, cdr.joint_state), (v, cdr.motor_voltages),
+                       (serialize_message(lw), cdr.local_world),
+                       (serialize_message(twm), cdr.team_world_model)):
         # rmw pads the bytes at the end (up to 8 here): every cut short of the message's
         # last field raises, the shortest complete one reads as the whole
         end = next(cut for cut in range(len(data) + 1) if _reads(read, data[:cut]))
@@ -86,9 +186,10 @@ def test_cut_or_garbled_bytes_raise_cdr_error_never_anything_else() -> None:
         cdr.joint_state(bytes(no_nul))
     rng = np.random.default_rng(5)
     for _ in range(500):  # random bytes behind a valid encapsulation header
-        junk = b"\x00\x01\x00\x00" + rng.integers(0, 256, int(rng.integers(0, 80)),
+        junk = b"\x00\x01\x00\x00" + rng.integers(0, 256, int(rng.integers(0, 400)),
                                                    dtype=np.uint8).tobytes()
-        for read in (cdr.joint_state, cdr.motor_voltages):
+        for read in (cdr.joint_state, cdr.motor_voltages, cdr.local_world,
+                     cdr.team_world_model):
             _reads(read, junk)  # read or CdrError; any other exception fails the test
 
 

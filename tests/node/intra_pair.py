@@ -1,7 +1,8 @@
 """A process of three nodes for test_intra_process.py: ``source`` publishes /intra/data (a
 counter to 300, 100 Hz, from when it has two readers) and latches /intra/latched once; ``sink``
 counts what it gets on /intra/data (from ``source`` in-process, and from the test in its own
-process) and on /intra/latched;
+process) and on /intra/latched, and what two raw subscriptions of /intra/data get (bytes or the
+message: one made with ``local_messages``);
 ``late`` subscribes to /intra/latched 1 s after the start. Each second the sink reports on
 /intra/report as JSON (std_msgs/String), with the sizes of the shared-memory segments the
 process maps (:mod:`omni_runtime.dds_profile`)."""
@@ -38,7 +39,8 @@ class Source(OmniNode):
 
     def _tick(self) -> None:
         # starts when both readers are there: the sink (local) and the test's (remote)
-        if self.n < 300 and self.data.get_subscription_count() >= 2:
+        # (the sink's three subscriptions and the test's)
+        if self.n < 300 and self.data.get_subscription_count() >= 4:
             self.n += 1
             self.data.publish(UInt32(data=self.n))
 
@@ -49,6 +51,13 @@ class Sink(OmniNode):
         self.seen: Counter[int] = Counter()
         self.latched: list[str] = []
         self.sub = self.create_subscription(UInt32, "/intra/data", self._on, qos.STREAM)
+        self.raw: dict[str, Counter[str]] = {"plain": Counter(), "local_messages": Counter()}
+        for kind, local in (("plain", False), ("local_messages", True)):
+            self.create_subscription(
+                UInt32, "/intra/data",
+                lambda m, k=kind: self.raw[k].update(["bytes" if isinstance(m, bytes)
+                                                      else type(m).__name__]),
+                qos.STREAM, raw=True, local_messages=local)
         self.create_subscription(String, "/intra/latched", lambda m: self.latched.append(m.data),
                                  qos.LATCHED)
         self.report = self.create_publisher(String, "/intra/report", qos.LATCHED)
@@ -65,7 +74,7 @@ class Sink(OmniNode):
             "distinct_own": sum(1 for k in self.seen if k <= 300),
             "from_test": sum(v for k, v in self.seen.items() if k > 1000),
             "duplicates": sum(v - 1 for v in self.seen.values() if v > 1),
-            "latched": self.latched, "late_latched": LATE_LATCHED,
+            "latched": self.latched, "late_latched": LATE_LATCHED, "raw": self.raw,
             "publishers_seen": self.sub.get_publisher_count(),
             "profile_env": os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE"),
             "shm_segments": _shm_segments(),

@@ -1,9 +1,10 @@
-"""Intra-process delivery (omni_runtime.intra) in a real process of three nodes: each local
-message arrives exactly once, messages from other processes still arrive, readers elsewhere still
-get the local ones, latched state reaches a late local subscriber, and match counts include the
-local peers; also under a Fast DDS profile of the user's (the team hosts' loopback-only one),
-which is kept. The process's shared-memory segment is omni_runtime.dds_profile's, whether
-intra-process delivery is on or off, and a user's profile keeps its own transports."""
+"""Intra-process delivery (omni_runtime.intra) in a real process of three nodes: each local message
+arrives exactly once, messages from other processes still arrive, readers elsewhere still get the
+local ones, latched state reaches a late local subscriber, a raw subscription gets bytes (the
+message itself from a local publisher where it asks for that), and match counts include the local
+peers; also under a Fast DDS profile of the user's (the team hosts' loopback-only one), which is
+kept. The process's shared-memory segment is omni_runtime.dds_profile's, whether intra-process
+delivery is on or off, and a user's profile keeps its own transports."""
 
 from __future__ import annotations
 
@@ -30,7 +31,8 @@ def _run(ros: RosHarness, env: dict[str, str]) -> dict[str, Any]:
     proc = subprocess.Popen([sys.executable, str(PAIR)], env=env)
     try:
         pub = ros.publisher(UInt32, "/intra/data")
-        ros.wait_for_subscribers(pub, count=2, timeout=20.0)  # the sink and our own inbox
+        # the sink's three subscriptions and our own inbox
+        ros.wait_for_subscribers(pub, count=4, timeout=20.0)
         # and the sink has matched us too (a writer can see its reader before the reader sees
         # it, and then the first messages are lost)
         reports.wait(lambda m: json.loads(m.data)["publishers_seen"] == 2,
@@ -42,7 +44,9 @@ def _run(ros: RosHarness, env: dict[str, str]) -> dict[str, Any]:
         try:
             last = reports.wait(lambda m: json.loads(m.data)["own"] >= 300
                                 and json.loads(m.data)["from_test"] >= 50
-                                and json.loads(m.data)["late_latched"],
+                                and json.loads(m.data)["late_latched"]
+                                and all(sum(c.values()) >= 350
+                                        for c in json.loads(m.data)["raw"].values()),
                                 what="a report with everything in", timeout=30.0)
         except AssertionError as err:
             got = reports.messages[-1].data if reports.messages else "no report"
@@ -72,6 +76,11 @@ def test_each_message_arrives_once_from_either_path(ros: RosHarness, intra: str)
     assert report["latched"] == ["kept"] and report["late_latched"] == ["kept"], report
     # the source in the process and the test's publisher
     assert report["publishers_seen"] == 2, report
+    # raw subscriptions: bytes, but the message itself from the process's own publisher where
+    # the subscription takes it (local_messages) and delivery is intra-process
+    assert report["raw"]["plain"] == {"bytes": 350}, report
+    own = {"UInt32": 300, "bytes": 50} if intra != "off" else {"bytes": 350}
+    assert report["raw"]["local_messages"] == own, report
     assert report["remote_got"] == list(range(1, 301))
     if "profile" in intra:  # the loopback-only profile's transport is UDP alone
         assert report["shm_segments"] == [], report
