@@ -35,17 +35,18 @@ rejects them, as it rejects a malformed message).
 
 from __future__ import annotations
 
+import functools
 import importlib
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from types import SimpleNamespace as View
 from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 
 __all__ = ["CdrError", "image_head", "joint_state", "joint_state_head", "local_world",
-           "motor_voltages", "serialized", "team_world_model"]
+           "motor_voltages", "serialize", "serialized", "team_world_model", "writer"]
 
 _PLAIN_LE = b"\x00\x01\x00\x00"
 """Encapsulation header of a serialized message: plain CDR, little endian (as rmw_fastrtps)."""
@@ -53,30 +54,58 @@ _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 
 
-class _Head:
-    """The fixed fields of a serialized message after its stamp, built once: each field aligned
-    to its size counted from the end of the encapsulation header, strings with their length
-    (NUL included) and NUL, padding zero. The stamp (sec, nanosec: 8 bytes) comes first, so the
-    head starts at offset 8."""
+def _world_object_layouts() -> list[struct.Struct]:
+    """A WorldObject's bytes (kind u8, id u32, position, velocity and covariance[4] as ten
+    f64, confidence f32, last_seen i32 + u32) as one struct for each offset modulo 8 it can
+    start at: the padding before the id and before the doubles depends on it."""
+    out = []
+    for start in range(8):
+        at_id = start + 1 + (-(start + 1) % 4)
+        at_doubles = at_id + 4 + (-(at_id + 4) % 8)
+        out.append(struct.Struct(f"<B{at_id - start - 1}xI{at_doubles - at_id - 4}x10dfiI"))
+    return out
 
-    def __init__(self) -> None:
+
+_WORLD_OBJECT = _world_object_layouts()
+_POSE_TWIST = struct.Struct("<49df")  # pose (7 f64), covariance (36), twist (6), a f32
+_ROBOT_STATE = struct.Struct("<6df2B2xiI")  # after the name, 8-aligned: the rest of a RobotState
+
+
+class _Writer:
+    """Serialized fields, from offset ``start`` of the payload (counted from the end of the
+    encapsulation header): each field aligned to its size counted from there, strings with
+    their length (NUL included) and NUL, padding zero."""
+
+    def __init__(self, start: int = 0) -> None:
         self.parts: list[bytes] = []
-        self.size = 8
+        self.size = start
 
-    def add(self, data: bytes) -> _Head:
+    def add(self, data: bytes) -> _Writer:
         self.parts.append(data)
         self.size += len(data)
         return self
 
-    def align(self, n: int) -> _Head:
+    def align(self, n: int) -> _Writer:
         return self.add(b"\0" * (-self.size % n))
 
-    def u32(self, value: int) -> _Head:
+    def u32(self, value: int) -> _Writer:
         return self.align(4).add(_U32.pack(value))
 
-    def string(self, text: str) -> _Head:
+    def string(self, text: str) -> _Writer:
         data = text.encode() + b"\0"
         return self.u32(len(data)).add(data)
+
+    def pack(self, layout: struct.Struct, *values: Any) -> _Writer:
+        """``values`` as ``layout``, which starts here (its own padding included)."""
+        return self.add(layout.pack(*values))
+
+    def header(self, header: Any) -> _Writer:
+        return self.pack(_STAMP, header.stamp.sec, header.stamp.nanosec).string(header.frame_id)
+
+    def world_object(self, o: Any) -> _Writer:
+        p, v, t = o.position, o.velocity, o.last_seen
+        return self.pack(_WORLD_OBJECT[self.size % 8], o.kind, o.id, p.x, p.y, p.z, v.x, v.y,
+                         v.z, *o.covariance.tolist(), o.confidence, t.sec, t.nanosec)
 
     def bytes(self) -> bytes:
         return b"".join(self.parts)
@@ -85,7 +114,7 @@ class _Head:
 def joint_state_head(frame_id: str, names: Sequence[str]) -> bytes:
     """``sensor_msgs/JointState``'s serialized fields between its stamp and its positions: the
     header's frame id, the ``names``, the count of positions (one per name) and their padding."""
-    head = _Head().string(frame_id).u32(len(names))
+    head = _Writer(8).string(frame_id).u32(len(names))  # after the stamp
     for name in names:
         head.string(name)
     return head.u32(len(names)).align(8).bytes()
@@ -93,7 +122,7 @@ def joint_state_head(frame_id: str, names: Sequence[str]) -> bytes:
 
 def image_head(frame_id: str, height: int, width: int) -> bytes:
     """``sensor_msgs/Image``'s (rgb8) serialized fields between its stamp and its pixel bytes."""
-    return (_Head().string(frame_id).u32(height).u32(width).string("rgb8").add(b"\0")
+    return (_Writer(8).string(frame_id).u32(height).u32(width).string("rgb8").add(b"\0")
             .u32(width * 3).u32(height * width * 3).bytes())
 
 
@@ -242,23 +271,6 @@ def _time(sec: int, nanosec: int) -> Any:
     return t
 
 
-def _world_object_layouts() -> list[struct.Struct]:
-    """A WorldObject's bytes (kind u8, id u32, position, velocity and covariance[4] as ten
-    f64, confidence f32, last_seen i32 + u32) as one struct for each offset modulo 8 it can
-    start at: the padding before the id and before the doubles depends on it."""
-    out = []
-    for start in range(8):
-        at_id = start + 1 + (-(start + 1) % 4)
-        at_doubles = at_id + 4 + (-(at_id + 4) % 8)
-        out.append(struct.Struct(f"<B{at_id - start - 1}xI{at_doubles - at_id - 4}x10dfiI"))
-    return out
-
-
-_WORLD_OBJECT = _world_object_layouts()
-_POSE_TWIST = struct.Struct("<49df")  # pose (7 f64), covariance (36), twist (6), a f32
-_ROBOT_STATE = struct.Struct("<6df2B2xiI")  # after the name, 8-aligned: the rest of a RobotState
-
-
 def _unpack(r: _Reader, layout: struct.Struct) -> tuple[Any, ...]:
     r._need(layout.size)
     values = layout.unpack_from(r.data, r.pos)
@@ -325,3 +337,69 @@ def team_world_model(data: Any) -> Any:
     opponents = [_world_object(r) for _ in range(r.count(_WORLD_OBJECT[0].size))]
     return View(header=header, team=team, robots=robots, ball=ball, ball_known=ball_known,
                 opponents=opponents, possession=r.u8())
+
+
+# -- writing whole messages ------------------------------------------------------------------
+def _write_motor_voltages(msg: Any) -> _Writer:
+    return _Writer().header(msg.header).align(8).pack(_VOLTAGES, *msg.voltages.tolist())
+
+
+def _write_local_world(msg: Any) -> _Writer:
+    w = _Writer().header(msg.header).string(msg.team).string(msg.robot).align(8)
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.velocity
+    w.pack(_POSE_TWIST, p.x, p.y, p.z, q.x, q.y, q.z, q.w, *msg.pose.covariance.tolist(),
+           t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z,
+           msg.pose_confidence)
+    w.world_object(msg.ball).add(_BOOL[bool(msg.ball_visible)]).u32(len(msg.obstacles))
+    for o in msg.obstacles:
+        w.world_object(o)
+    return w.add(_BOOL[bool(msg.has_ball)])
+
+
+def _write_team_world_model(msg: Any) -> _Writer:
+    w = _Writer().header(msg.header).string(msg.team).u32(len(msg.robots))
+    for r in msg.robots:
+        w.string(r.name).align(8).pack(_ROBOT_STATE, r.x, r.y, r.theta, r.vx, r.vy, r.omega,
+                                       r.confidence, bool(r.active), bool(r.has_ball),
+                                       r.last_report.sec, r.last_report.nanosec)
+    w.world_object(msg.ball).add(_BOOL[bool(msg.ball_known)]).u32(len(msg.opponents))
+    for o in msg.opponents:
+        w.world_object(o)
+    return w.add(_U8.pack(msg.possession))
+
+
+_VOLTAGES = struct.Struct("<3d")
+_U8 = struct.Struct("<B")
+_BOOL = (b"\x00", b"\x01")
+_WRITERS: dict[str, Any] = {
+    "omni_msgs.msg._motor_voltages": _write_motor_voltages,
+    "omni_msgs.msg._local_world": _write_local_world,
+    "omni_msgs.msg._team_world_model": _write_team_world_model,
+}
+
+
+@functools.cache
+def writer(msg_type: Any) -> Callable[[Any], bytes] | None:
+    """How this module writes messages of ``msg_type`` as CDR bytes (MotorVoltages, LocalWorld,
+    TeamWorldModel), or None: rclpy's ``serialize_message`` builds its C message field by field
+    first (warm, this machine: LocalWorld with 4 obstacles 35 -> 20 us, TeamWorldModel 25 -> 15
+    us, MotorVoltages 5.7 -> 3.2 us). A value these writers cannot pack (an integer out of its
+    field's range, a fixed array of another length) goes to rclpy, whose conversion says what
+    is wrong with it."""
+    write = _WRITERS.get(msg_type.__module__)
+    if write is None:
+        return None
+
+    def to_bytes(msg: Any) -> bytes:
+        try:
+            return _PLAIN_LE + write(msg).bytes()
+        except (struct.error, TypeError, AttributeError, UnicodeEncodeError):
+            return bytes(serialize_message(msg))
+
+    return to_bytes
+
+
+def serialize(msg: Any) -> bytes:
+    """``msg`` as CDR bytes: by :func:`writer`'s where it has one, else by rclpy."""
+    write = writer(msg.__class__)
+    return write(msg) if write is not None else bytes(serialize_message(msg))

@@ -36,9 +36,9 @@ from typing import Any
 
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
 from rclpy.subscription import Subscription
 
+from omni_runtime.cdr import serialize, writer
 from omni_runtime.per_context import PerContext
 from omni_runtime.tap import Tap
 
@@ -146,7 +146,7 @@ class IntraProcess:
             if not entry.alive:
                 continue
             if entry.raw:
-                msg = serialize_message(msg)
+                msg = serialize(msg)
             if entry.with_info:
                 now = time.time_ns()
                 call(entry.callback, msg, {
@@ -173,6 +173,7 @@ class IntraPublisher(Publisher):
         self._sequence = 0
         self._latched = self.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
         self._kept: deque[Any] = deque(maxlen=max(1, self.qos_profile.depth))
+        self._write = writer(self.msg_type)
         if intra is not None:
             intra.add_publisher(self)
         if tap is not None and not self._latched:  # a recorder subscribes to latched topics
@@ -195,14 +196,16 @@ class IntraPublisher(Publisher):
         remote = intra is None or self._latched or super().get_subscription_count() > 0
         if tap is not None and self._topic in tap.wanted:
             if remote and not raw:
-                out = serialize_message(msg)  # once: DDS below takes the same bytes
+                out = serialize(msg)  # once: DDS below takes the same bytes
             tap.keep(self._topic, out, self._sequence)  # else serialized at the tap's flush
+        if remote and out is msg and self._write is not None and not raw:
+            out = self._write(msg)  # for DDS: written here, not by rclpy (cdr.writer)
         if intra is None:
             super().publish(out)
             return
         if self._latched:
             self._kept.append((msg, self._sequence))
-            super().publish(msg)
+            super().publish(out)
         elif remote:
             super().publish(out)
         for entry in intra.local_subscriptions(self):

@@ -42,9 +42,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
 
 from omni_runtime import qos
+from omni_runtime.cdr import serialize
 from omni_runtime.per_context import PerContext
 
 __all__ = ["BATCH_QOS", "BATCH_TOPIC", "ENDPOINTS_TOPIC", "PERIOD", "PREFIX",
@@ -198,7 +198,7 @@ class Tap:
         msg.topics = self._topics
         msg.log_times = self._times
         msg.sequences = self._sequences
-        data = [d if isinstance(d, bytes) else serialize_message(d) for d in self._data]
+        data = [d if isinstance(d, bytes) else serialize(d) for d in self._data]
         msg.sizes = [len(d) for d in data]
         msg.data = b"".join(data)
         self._clear()

@@ -199,3 +199,34 @@ def test_another_encapsulation_goes_to_rclpy() -> None:
     data[1] = 0x00  # CDR_BE: rclpy's deserializer, which cannot read these bytes either
     with pytest.raises(cdr.CdrError, match="not a JointState"):
         cdr.joint_state(bytes(data))
+
+
+@pytest.mark.parametrize("make, msg_type", [(_local_world, LocalWorld),
+                                            (_team_world_model, TeamWorldModel)])
+def test_world_models_written_here_read_back_as_rclpy_wrote_them(make: Any,
+                                                                  msg_type: Any) -> None:
+    rng = np.random.default_rng(9)
+    assert cdr.writer(msg_type) is not None
+    for _ in range(200):
+        m = make(rng)
+        data = cdr.serialize(m)
+        assert deserialize_message(data, msg_type) == \
+            deserialize_message(serialize_message(m), msg_type)
+        assert cdr.serialize(deserialize_message(data, msg_type)) == data  # and stays so
+
+
+def test_voltages_written_here_and_what_cannot_be_written_goes_to_rclpy() -> None:
+    v = MotorVoltages(voltages=[1.5, float("nan"), -12.0])
+    v.header.stamp.sec, v.header.frame_id = 3, "cyan/r1/base_link"
+    stamp, volts = cdr.motor_voltages(cdr.serialize(v))
+    assert stamp == (3, 0) and str(volts) == "(1.5, nan, -12.0)"
+    # a kind out of uint8's range: not packed here (struct refuses it) but by rclpy, which
+    # does with it what it does (keeps the low byte)
+    m = _local_world(np.random.default_rng(10))
+    m.ball.kind = 300
+    got = deserialize_message(cdr.serialize(m), LocalWorld)
+    assert got == deserialize_message(serialize_message(m), LocalWorld)
+    assert got.ball.kind == 300 % 256
+    assert cdr.writer(JointState) is None  # every other type: rclpy's
+    js = JointState(name=["a"], position=[1.0])
+    assert deserialize_message(cdr.serialize(js), JointState) == js
