@@ -17,10 +17,11 @@ How:
   intra-process, included: :mod:`omni_runtime.intra`), and latches an ``omni_msgs/EndpointMatches``
   on :data:`TOPIC` when that changed. While the count stays the same the next one comes twice as
   late, up to :data:`MAX_PERIOD`; a change, a node made or a node's pending flag set brings it back
-  to :data:`PERIOD`. A count walks every endpoint (about 40 in a robot's process, each a call into
-  Fast DDS: 0.7 ms a count), so counting every :data:`PERIOD` all match long cost 0.7 % of the
-  match's CPU; the graph settles before the start, and what matters after it (a peer going or
-  coming) is still reported. Nodes still being made, and nodes that say they have not settled
+  to :data:`PERIOD` (the timer's own period changes: a process does not wake for it meanwhile). A
+  count walks every endpoint (about 40 in a robot's process, each a call into Fast DDS: 0.7 ms a
+  count), so counting every :data:`PERIOD` all match long cost 0.7 % of the match's CPU; the graph
+  settles before the start, and what matters after it (a peer going or coming) is still reported.
+  Nodes still being made, and nodes that say they have not settled
   (:meth:`MatchReporter.set_pending`: a recorder still deciding how to take a topic), are listed as
   pending.
 - The simulator (:class:`sim_bridge.bridge.BridgeNode`) keeps the newest report of every
@@ -37,7 +38,6 @@ from __future__ import annotations
 
 import os
 import socket
-import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -70,7 +70,7 @@ class MatchReporter:
         self._pub: Any = None
         self._last: Any = None  # the last report sent
         self._interval = PERIOD  # wall seconds from this count to the next
-        self._due = 0.0  # time.monotonic() of the next count
+        self._timer: Any = None
         self._type: Any = None
 
     def attach(self, node: Node) -> None:
@@ -82,7 +82,8 @@ class MatchReporter:
         self._type = EndpointMatches
         # rclpy's own create_publisher: neither tapped nor intra-process
         self._pub = Node.create_publisher(node, EndpointMatches, TOPIC, qos.LATCHED)
-        node.create_timer(PERIOD, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._timer = node.create_timer(PERIOD, self.update,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def node_started(self, name: str) -> None:
         self.pending.add(name)
@@ -94,7 +95,9 @@ class MatchReporter:
 
     def set_pending(self, name: str, pending: bool) -> None:
         """Node ``name`` has (not) settled; reported at the next count, within :data:`PERIOD`."""
-        self._due = 0.0
+        self._set_interval(PERIOD)
+        if self._timer is not None:
+            self._timer.reset()
         if pending:
             self._settling.add(name)
         else:
@@ -126,9 +129,12 @@ class MatchReporter:
         msg.matched = [m for _, _, m in entries]
         return msg
 
-    def _on_timer(self) -> None:
-        if time.monotonic() >= self._due:
-            self.update()
+    def _set_interval(self, seconds: float) -> None:
+        """The timer's period (rcl takes a new period from the call after the next)."""
+        if seconds != self._interval:
+            self._interval = seconds
+            if self._timer is not None:
+                self._timer.timer_period_ns = int(seconds * 1e9)
 
     def update(self) -> None:
         """Count the matches now; latch a report if they or the nodes changed. The next count
@@ -141,8 +147,7 @@ class MatchReporter:
         except Exception:  # an endpoint destroyed under the count (a node going away)
             return
         same = msg == self._last
-        self._interval = min(2.0 * self._interval, MAX_PERIOD) if same else PERIOD
-        self._due = time.monotonic() + self._interval
+        self._set_interval(min(2.0 * self._interval, MAX_PERIOD) if same else PERIOD)
         if same:
             return
         self._last = msg

@@ -25,7 +25,10 @@ How:
 - A latched (transient-local) publisher is never tapped: the recorder subscribes to latched
   topics, and so gets the value published before it joined.
 - Without a live request (no recorder matched, or its request not renewed for
-  :data:`REQUEST_TIMEOUT`), nothing is serialized or kept: a process pays only a 10 Hz timer.
+  :data:`REQUEST_TIMEOUT`), nothing is serialized or kept, and once the endpoints are announced
+  the tap's timer is cancelled: a request or a new endpoint starts it again. (It ran at 10 Hz all
+  the time before: a third of a robot process's executor rounds in an unrecorded 4v4 match ran
+  no callback but a timer's, each a wake of the process.)
 
 Limits: a process killed by SIGKILL loses the messages it published since its last batch (at
 most :data:`PERIOD`); a process stopped by SIGINT sends them when its nodes are destroyed.
@@ -60,6 +63,8 @@ PERIOD = 0.1
 CLOSE_WAIT = 2.0
 """Wall seconds a stopping process waits for its last batch to be acknowledged."""
 REQUEST_TIMEOUT = 3.0
+MAX_UNSENT = 20_000
+"""Messages kept at most while no recorder's batch reader is matched (then they are dropped)."""
 """A recorder's request not renewed for this many wall seconds is dropped."""
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                        reliability=ReliabilityPolicy.RELIABLE,
@@ -97,6 +102,7 @@ class Tap:
         self._seq = 0
         self._node: Node | None = None
         self._pub: Any = None
+        self._timer: Any = None
 
     # -- the process side -----------------------------------------------------------------
     def attach(self, node: Node) -> None:
@@ -116,15 +122,25 @@ class Tap:
             "")
         Node.create_subscription(node, TapRequest, REQUEST_TOPIC, self._on_request,
                                 qos.ANNOUNCEMENTS)
-        node.create_timer(PERIOD, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._timer = node.create_timer(PERIOD, self.flush,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def add_endpoint(self, publisher: Any, topic: str, node_name: str) -> None:
         self._endpoints[id(publisher)] = f"{topic} {node_name}"
-        self._changed = True
+        self._change()
 
     def remove_endpoint(self, publisher: Any) -> None:
         if self._endpoints.pop(id(publisher), None) is not None:
-            self._changed = True
+            self._change()
+
+    def _change(self) -> None:
+        self._changed = True
+        self._wake()
+
+    def _wake(self) -> None:
+        """Start the flushes again (module docstring: the timer stops while idle)."""
+        if self._timer is not None and self._timer.is_canceled():
+            self._timer.reset()
 
     def node_started(self, name: str) -> None:
         """Node ``name`` is being made (``OmniNode``, before its own publishers): a recorder
@@ -166,6 +182,7 @@ class Tap:
         topics = frozenset(str(t) for t in msg.topics)
         if topics:
             self._requests[recorder] = (time.monotonic(), topics)
+            self._wake()
         else:
             self._requests.pop(recorder, None)
         self._update_wanted()
@@ -178,18 +195,22 @@ class Tap:
         self.wanted = frozenset().union(*(t for _, t in self._requests.values()))
 
     def flush(self) -> None:
-        """Send what was kept, and the endpoints when due; nothing while no recorder is matched
-        (what was kept then is dropped: no one asked for it any longer)."""
+        """Send what was kept (a request that lapsed since does not take back what was kept
+        under it), and the endpoints when due. While no recorder's batch reader is matched,
+        what was kept waits as long as a request is live (a recorder's request can arrive
+        before its batch reader matches, and dropping what was kept then would lose its first
+        batches), up to :data:`MAX_UNSENT` messages; without a live request it is dropped, no
+        one asked for it any longer."""
         if self._pub is None:
             return
         self.announce()
         self._update_wanted()
-        if self._pub.get_subscription_count() == 0:
-            self.wanted = frozenset()
-            self._requests.clear()
+        matched = self._pub.get_subscription_count() > 0
+        if not matched and (not self.wanted or len(self._data) > MAX_UNSENT):
             self._clear()
-            return
-        if not self._data:
+        if not self._data or not matched:
+            if not self.wanted and not self._changed and self._timer is not None:
+                self._timer.cancel()  # idle: nothing to send until a request or an endpoint
             return
         msg = self._batch_type()
         self._seq += 1

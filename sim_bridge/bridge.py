@@ -57,6 +57,10 @@ BRIDGE_PARAMS = (
 )
 
 
+_WATCH_PERIOD = 0.25
+"""Wall seconds between two looks for a lockstep tick silent for ``lockstep_timeout`` (at most
+a quarter of it): the timer woke the simulator 50 times a second all match long before, on the
+lockstep's critical path."""
 _START_CHECK = 0.1
 """Wall seconds between two looks at the graph before the start (each walks every topic's
 endpoints and every process's report: 8-20 ms in a 4v4 match's simulator, cProfile)."""
@@ -195,6 +199,9 @@ class BridgeNode(OmniNode):
         if since is not None and now - since < self.params["start_settle"]:
             return
         self._started = True
+        if not self._realtime:  # from now on the timer only watches for a silent tick
+            self._timer.timer_period_ns = int(min(_WATCH_PERIOD,
+                                                  self.params["lockstep_timeout"] / 4) * 1e9)
         self._publish_tick()
 
     # -- the loop ---------------------------------------------------------------------------

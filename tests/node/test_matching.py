@@ -174,7 +174,7 @@ def test_counts_come_later_while_nothing_changes_and_at_once_after_a_change(
         intervals.append(reporter._interval)
     assert intervals == [1.0, 2.0, 4.0, 8.0, 8.0, 8.0]
     assert matching.MAX_PERIOD == 8.0
-    ros.spin_for(1.0)  # the timer fires twice; the next count is 8 s away
+    ros.spin_for(1.0)  # the timer's period is 8 s now (rcl: from its next call on)
     assert len(reports.messages) == 1
     # a new endpoint: counted at the next due count, reported, and the interval starts over
     node.create_subscription(JointState, "/new_topic", lambda _m: None, qos.SENSOR)
