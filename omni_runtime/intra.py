@@ -42,7 +42,7 @@ from omni_runtime.cdr import serialize, writer
 from omni_runtime.per_context import PerContext
 from omni_runtime.tap import Tap
 
-__all__ = ["IntraProcess", "IntraPublisher", "enable", "for_context"]
+__all__ = ["IntraProcess", "IntraPublisher", "enable", "for_context", "has_readers"]
 
 _registry: PerContext[IntraProcess] = PerContext(lambda: IntraProcess())
 
@@ -58,6 +58,13 @@ def enable(context: Any) -> IntraProcess:
 def for_context(context: Any) -> IntraProcess | None:
     """The intra-process bus of ``context``, or None when it is off there."""
     return _registry.get(context)
+
+
+def has_readers(pub: Any) -> bool:
+    """Whether a message ``pub`` (any rclpy publisher) published now would reach anyone: a
+    subscription here or elsewhere, or a recorder through the process's tap."""
+    tap = getattr(pub, "tap", None)
+    return (tap is not None and pub.topic_name in tap.wanted) or pub.get_subscription_count() > 0
 
 
 def _compatible(pub: QoSProfile, sub: QoSProfile) -> bool:

@@ -27,7 +27,7 @@ from omni_msgs.msg import EndpointMatches, GroundTruth, GroundTruthRobot, MotorV
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from omni_runtime import cdr, matching, qos
+from omni_runtime import cdr, intra, matching, qos
 from omni_runtime.names import FIELD_FRAME, parse_robot_namespace
 from omni_runtime.node import OmniNode, all_finite, sec_to_stamp
 from omni_runtime.params import Param, ParameterError
@@ -263,7 +263,10 @@ class BridgeNode(OmniNode):
     def _publish_tick(self) -> None:
         self._tick_wall = time.monotonic()
         stamp = sec_to_stamp(self.lockstep.time)
-        self._clock_pub.publish(ClockMsg(clock=stamp))
+        # no one reads /clock in a match without a recorder: 61 us a tick on the lockstep's
+        # critical path (rclpy's publish, instrumented) for nothing
+        if intra.has_readers(self._clock_pub):
+            self._clock_pub.publish(ClockMsg(clock=stamp))
         truth = GroundTruth(tick=self.lockstep.tick)
         truth.header.stamp = stamp
         truth.header.frame_id = FIELD_FRAME

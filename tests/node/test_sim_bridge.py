@@ -23,6 +23,7 @@ from omni_msgs.msg import (
 )
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Image, JointState
 
 from omni_kinematics.dynamics import OmniDynamics
@@ -317,3 +318,23 @@ def test_bridge_serializes_sensors_unless_its_process_delivers_them_itself(ros: 
     assert isinstance(raw, bytes) and isinstance(built, Image)
     assert deserialize_message(raw, Image) == built
     assert len(np.unique(np.frombuffer(bytes(built.data), np.uint8))) > 10
+
+
+def test_clock_is_published_to_readers_and_a_late_reader_gets_the_next_ticks(
+        ros: RosHarness) -> None:
+    # the simulator publishes /clock only where intra.has_readers (what is not read cannot be
+    # seen): a publisher without readers has none, a subscription anywhere makes one
+    node = ros.add_node(Node, "talker")
+    pub = node.create_publisher(JointState, "/probe", qos.SENSOR)
+    assert not intra.has_readers(pub)
+    ros.subscribe(JointState, "/probe", qos.SENSOR)
+    ros.spin_until(lambda: intra.has_readers(pub), timeout=10.0, what="the reader matched")
+    # the simulator ticks with no /clock reader (ground truth read), then one joins
+    bridge = _bridge(ros, robots=[NS], poses=[0.0, 0.0, 0.0], ball=[3.0, 3.0])
+    truth = ros.subscribe(GroundTruth, "/sim/ground_truth", qos.STREAM)
+    Driver(ros, [NS], lambda ns, m: (1.0, 1.0, 1.0))
+    truth.wait(lambda m: m.tick >= 20, timeout=60.0, what="tick 20")
+    assert not intra.has_readers(bridge._clock_pub)
+    clock = ros.subscribe(ClockMsg, "/clock", qos.SENSOR)
+    first = clock.wait(lambda m: True, timeout=30.0, what="a /clock after its reader joined")
+    assert stamp_to_sec(first.clock) >= 0.2  # a later tick's: none was kept for it
