@@ -24,6 +24,16 @@ Adding them every round was most of what filling the wait set cost (51-69 us a r
 robot's process, this machine), and a robot's process runs some 175 rounds per sim second. A
 request stays queued in its service until taken: none is lost.
 
+A *polled* subscription (``OmniNode.create_subscription(..., polled=True)``: a robot's role
+engine reading the team world model) is taken in every round but added to the wait set only in
+a round that follows ``_POLL_QUIET`` wall seconds without one, and a wait is never longer than
+that while it is left out: a message on it rides on the rounds the process runs anyway (a
+robot's 100 Hz encoders) instead of waking the process on its own, and in a quiet process it
+waits at most ``_POLL_QUIET``. Its messages are taken after the round's own, intra-process
+deliveries included, so they never hold up a control chain. Measured in an unrecorded 4v4 match:
+the team world model alone woke each robot's process 28 times per sim second, a wake-up costing
+a round (250-370 us of CPU there).
+
 Callback groups are not consulted: every callback runs in the spinning thread, one at a time, which
 is what a mutually exclusive group guarantees anyway.
 """
@@ -59,6 +69,8 @@ _MAX_TAKE = 16
 _EVENT_PERIOD = 0.25
 # Wall seconds between two rounds that include the service handles (module docstring).
 _SERVICE_PERIOD = 0.1
+# Wall seconds without a round after which polled subscriptions join the wait set again.
+_POLL_QUIET = 0.05
 
 
 class LeanExecutor(Executor):
@@ -72,6 +84,10 @@ class LeanExecutor(Executor):
         self._dirty = True
         self._wait_set: Any = None
         self._subs: list[Subscription] = []
+        self._polled: list[Subscription] = []
+        self._polled_handles: list[Any] = []
+        self._last_round = 0.0  # time.monotonic() at the end of the last round
+        self._polls_waited = False  # this round's wait set has the polled subscriptions
         self._timers: list[Timer] = []
         self._clients: list[Client] = []
         self._services: list[Service] = []
@@ -136,9 +152,12 @@ class LeanExecutor(Executor):
         self._service_by_ptr = {s.handle.pointer: s for s in self._services}
         self._guard_by_ptr = {g.handle.pointer: g for g in self._guards}
         self._own_guards = {g.handle.pointer for g in own}
+        self._polled = [s for s in self._subs if getattr(s, "polled", False)]
+        self._polled_handles = [s.handle for s in self._polled]
         # the C handles, looked up once: a property call per entity and round cost more than
         # adding it to the wait set
-        self._handles = ([s.handle for s in self._subs], [c.handle for c in self._clients],
+        self._handles = ([s.handle for s in self._subs if not getattr(s, "polled", False)],
+                         [c.handle for c in self._clients],
                          [v.handle for v in self._services], [t.handle for t in self._timers],
                          [g.handle for g in (*self._guards, *own, *woken)])
         self._dirty = False
@@ -152,6 +171,10 @@ class LeanExecutor(Executor):
             for h in handles:
                 add(h)
         now = time.monotonic()
+        self._polls_waited = bool(self._polled) and now - self._last_round >= _POLL_QUIET
+        if self._polls_waited:
+            for h in self._polled_handles:
+                ws.add_subscription(h)
         if services and now >= self._services_due:
             self._services_due = now + _SERVICE_PERIOD
             for h in services:
@@ -216,6 +239,9 @@ class LeanExecutor(Executor):
         if self._services:  # never wait past the next round with the services
             due = max(0.0, self._services_due - time.monotonic())
             timeout_sec = due if timeout_sec is None or timeout_sec < 0 else min(timeout_sec, due)
+        if self._polled and not self._polls_waited:  # nor, without them, past a quiet spell
+            timeout_sec = _POLL_QUIET if timeout_sec is None or timeout_sec < 0 \
+                else min(timeout_sec, _POLL_QUIET)
         try:
             ws.wait(timeout_sec_to_nsec(timeout_sec))
         except _rclpy.RCLError:
@@ -247,10 +273,14 @@ class LeanExecutor(Executor):
                 continue
             if timer.callback is not None:
                 self._call(timer.callback)
+        polled_ready = []
         for ptr in ws.get_ready_entities("subscription"):
             sub = self._sub_by_ptr.get(ptr)
             if sub is not None:
-                self._take_all(sub)
+                if self._polls_waited and getattr(sub, "polled", False):
+                    polled_ready.append(sub)  # after the round's own messages, as below
+                else:
+                    self._take_all(sub)
         for ptr in ws.get_ready_entities("service"):
             srv = self._service_by_ptr.get(ptr)
             if srv is not None:
@@ -267,6 +297,12 @@ class LeanExecutor(Executor):
                 self._start_coroutine(waitable.execute(data))
         if local is not None:
             local.drain(self._call)
+        if self._polled:
+            for sub in polled_ready if self._polls_waited else self._polled:
+                self._take_all(sub)
+            if local is not None:
+                local.drain(self._call)
+        self._last_round = time.monotonic()
         self._run_tasks()
 
     def _take_all(self, sub: Subscription) -> None:

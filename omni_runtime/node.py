@@ -135,16 +135,19 @@ class OmniNode(Node):
         pub.attach(self._intra, self._tap, self.get_fully_qualified_name())
         return pub
 
-    def create_subscription(self, *args: Any, local_messages: bool = False,
+    def create_subscription(self, *args: Any, local_messages: bool = False, polled: bool = False,
                             **kwargs: Any) -> Any:
         """rclpy's, with intra-process delivery where the process has it (:mod:`intra`), and
         the type's fast constructor (:mod:`~omni_runtime.fast_init`): rclpy builds every
         message it takes with it. ``local_messages`` with ``raw=True``: the callback gets the
         CDR bytes from DDS but the message itself from a publisher in this process (it takes
-        either: :mod:`omni_runtime.cdr`'s readers do), not bytes serialized for it."""
+        either: :mod:`omni_runtime.cdr`'s readers do), not bytes serialized for it. ``polled``:
+        taken in the rounds the process runs anyway rather than waking it (for a low-rate
+        stream that can wait a round: :mod:`omni_runtime.executor`)."""
         speed_up(args[0] if args else kwargs.get("msg_type"))
         sub = super().create_subscription(*args, **kwargs)
         sub.local_messages = local_messages  # type: ignore[attr-defined]  # read by intra
+        sub.polled = polled  # type: ignore[attr-defined]  # read by the LeanExecutor
         if self._intra is not None:
             sub.__class__ = intra.IntraSubscription
             sub.intra = self._intra  # type: ignore[attr-defined]

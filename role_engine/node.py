@@ -106,9 +106,10 @@ class RoleEngineNode(OmniNode):
         self._status_pub = self.create_publisher(RoleStatus, "role_status", qos.STATE)
         self.create_subscription(RoleAssignment, f"{team}/role_assignment", self._on_roles,
                                  qos.LATCHED)
-        # raw: read by omni_runtime.cdr (rclpy's TeamWorldModel costs over twice as much)
+        # raw: read by omni_runtime.cdr (rclpy's TeamWorldModel costs over twice as much);
+        # polled: taken in the next round the 100 Hz loop runs, not waking the process
         self.create_subscription(TeamWorldModel, f"{team}/team_world_model", self._on_world,
-                                 qos.STATE, raw=True, local_messages=True)
+                                 qos.STATE, raw=True, local_messages=True, polled=True)
         self.create_subscription(PoseWithCovarianceStamped, "pose", self._on_pose, qos.SENSOR)
         self.create_subscription(KickerState, "kicker_state", self._on_kicker, qos.STATE)
         self.create_subscription(MotionStatus, "motion_status", self._on_status, qos.STATE)

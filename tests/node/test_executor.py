@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -157,3 +158,38 @@ def test_qos_event_handlers_are_served(ros: RosHarness) -> None:
             incompatible_qos=lambda info: seen.append("publisher")))
     ros.spin_until(lambda: sorted(set(seen)) == ["publisher", "subscription"],
                    what="both incompatible-QoS callbacks", status=lambda: f"seen {seen}")
+
+
+def test_a_polled_subscription_rides_on_other_rounds_and_still_wakes_a_quiet_process(
+        ros: RosHarness) -> None:
+    node = ros.add_node(Node, "poller")
+    got: list[tuple[str, bool]] = []  # (message, was the subscription in the round's wait set)
+
+    def on_message(msg: String) -> None:
+        got.append((msg.data, ros.executor._polls_waited))
+
+    sub = node.create_subscription(String, "/polled", on_message, QoSProfile(depth=100))
+    sub.polled = True  # type: ignore[attr-defined]  # as OmniNode.create_subscription(polled=True)
+    pub = ros.publisher(String, "/polled", QoSProfile(depth=100))
+    ros.wait_for_subscribers(pub)
+    # a quiet process (no round for longer than _POLL_QUIET): each message wakes it, the
+    # subscription being in the wait set again
+    for k in range(3):
+        time.sleep(0.1)
+        pub.publish(String(data=f"quiet {k}"))
+        for _ in range(5):  # a round or two before it arrives, each waiting up to 2 s
+            if len(got) == k + 1:
+                break
+            ros.executor.spin_once(timeout_sec=2.0)
+    assert got == [(f"quiet {k}", True) for k in range(3)], got
+    # a busy one (a 5 ms timer): the messages are taken in its rounds, in order, none lost
+    ticks: list[int] = []
+    node.create_timer(0.005, lambda: ticks.append(1))
+    ros.spin_for(0.2)
+    for k in range(20):
+        pub.publish(String(data=f"busy {k}"))
+        ros.spin_for(0.01)
+    ros.spin_until(lambda: len(got) == 23, timeout=5.0, what="the busy messages")
+    busy = got[3:]
+    assert [m for m, _ in busy] == [f"busy {k}" for k in range(20)]
+    assert sum(not waited for _, waited in busy) >= 15, busy  # taken without waking for them
