@@ -24,15 +24,15 @@ Adding them every round was most of what filling the wait set cost (51-69 us a r
 robot's process, this machine), and a robot's process runs some 175 rounds per sim second. A
 request stays queued in its service until taken: none is lost.
 
-A *polled* subscription (``OmniNode.create_subscription(..., polled=True)``: a robot's role
-engine reading the team world model) is taken in every round but added to the wait set only in
-a round that follows ``_POLL_QUIET`` wall seconds without one, and a wait is never longer than
-that while it is left out: a message on it rides on the rounds the process runs anyway (a
-robot's 100 Hz encoders) instead of waking the process on its own, and in a quiet process it
+A *polled* subscription (``OmniNode.create_subscription(..., polled=True)``: a robot's role engine
+reading the team world model) is taken in every round but added to the wait set only in a round
+that follows ``_POLL_QUIET`` wall seconds without one or a wait that timed out, and a wait is never
+longer than that while it is left out: a message on it rides on the rounds the process runs anyway
+(a robot's 100 Hz encoders) instead of waking the process on its own, and in a quiet process it
 waits at most ``_POLL_QUIET``. Its messages are taken after the round's own, intra-process
 deliveries included, so they never hold up a control chain. Measured in an unrecorded 4v4 match:
-the team world model alone woke each robot's process 28 times per sim second, a wake-up costing
-a round (250-370 us of CPU there).
+the team world model alone woke each robot's process 28 times per sim second, a wake-up costing a
+round (250-370 us of CPU there).
 
 Callback groups are not consulted: every callback runs in the spinning thread, one at a time, which
 is what a mutually exclusive group guarantees anyway.
@@ -86,7 +86,7 @@ class LeanExecutor(Executor):
         self._subs: list[Subscription] = []
         self._polled: list[Subscription] = []
         self._polled_handles: list[Any] = []
-        self._last_round = 0.0  # time.monotonic() at the end of the last round
+        self._last_round = 0.0  # time.monotonic() at the end of the last woken round
         self._polls_waited = False  # this round's wait set has the polled subscriptions
         self._timers: list[Timer] = []
         self._clients: list[Client] = []
@@ -253,14 +253,21 @@ class LeanExecutor(Executor):
         if not self._context.ok():
             raise ExternalShutdownException()
         self._context_up = True
-        for ptr in ws.get_ready_entities("guard_condition"):
+        ready_subs = ws.get_ready_entities("subscription")
+        guards = ws.get_ready_entities("guard_condition")
+        timers = ws.get_ready_entities("timer")
+        # a wait that ended with nothing ready (a timeout) does not count as a round for the
+        # polled subscriptions: an idle process waits on them again from _POLL_QUIET after its
+        # last woken round, it does not wake every _POLL_QUIET to look
+        woken = bool(ready_subs or guards or timers)
+        for ptr in guards:
             if ptr in self._own_guards:
                 self._dirty = True  # nodes or entities changed, or a task was created
             else:
                 guard = self._guard_by_ptr.get(ptr)
                 if guard is not None and guard.callback is not None:
                     self._call(guard.callback)
-        for ptr in ws.get_ready_entities("timer"):
+        for ptr in timers:
             timer = self._timer_by_ptr.get(ptr)
             if timer is None:
                 continue
@@ -274,7 +281,7 @@ class LeanExecutor(Executor):
             if timer.callback is not None:
                 self._call(timer.callback)
         polled_ready = []
-        for ptr in ws.get_ready_entities("subscription"):
+        for ptr in ready_subs:
             sub = self._sub_by_ptr.get(ptr)
             if sub is not None:
                 if self._polls_waited and getattr(sub, "polled", False):
@@ -302,7 +309,8 @@ class LeanExecutor(Executor):
                 self._take_all(sub)
             if local is not None:
                 local.drain(self._call)
-        self._last_round = time.monotonic()
+        if woken:
+            self._last_round = time.monotonic()
         self._run_tasks()
 
     def _take_all(self, sub: Subscription) -> None:

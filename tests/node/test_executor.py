@@ -182,6 +182,12 @@ def test_a_polled_subscription_rides_on_other_rounds_and_still_wakes_a_quiet_pro
                 break
             ros.executor.spin_once(timeout_sec=2.0)
     assert got == [(f"quiet {k}", True) for k in range(3)], got
+    # a wait that times out is no round for them: from _POLL_QUIET after the last woken round
+    # an idle process waits on them, round after round, instead of waking to look
+    time.sleep(0.06)
+    for _ in range(3):
+        ros.executor.spin_once(timeout_sec=0.02)
+        assert ros.executor._polls_waited
     # a busy one (a 5 ms timer): the messages are taken in its rounds, in order, none lost
     ticks: list[int] = []
     node.create_timer(0.005, lambda: ticks.append(1))
