@@ -1,4 +1,6 @@
-"""The simulator's sensor messages built as CDR bytes, and the 100 Hz loop's read from them.
+"""CDR by hand for the busiest messages: the simulator's sensor messages built as bytes, and
+JointState, MotorVoltages, LocalWorld and TeamWorldModel read from their bytes (the last three
+also written).
 
 Each tick every robot's odometry takes a ``sensor_msgs/JointState`` from the simulator (or the
 motor board), and the simulator takes a ``omni_msgs/MotorVoltages`` from every robot's control:
@@ -12,7 +14,7 @@ The world model takes every robot's ``omni_msgs/LocalWorld`` (4 x 30 a second pe
 robot's role engine the team's ``omni_msgs/TeamWorldModel`` (30 a second): nested messages whose
 Python objects cost rclpy far more than their bytes. In a 4v4 match (this machine, a slow hour,
 main thread per take): 240 us a LocalWorld and 300 us a TeamWorldModel; warm, 91 and 71 us for
-the message against about 25 and 20 us read here. :func:`local_world` and
+the message against 29 and 30 us read here. :func:`local_world` and
 :func:`team_world_model` give the message's fields as attributes under the message's own names
 (``SimpleNamespace`` views: sequences of messages as lists, fixed arrays as tuples), so the code
 that reads the message reads the view unchanged; the header's stamp is a
@@ -24,6 +26,8 @@ made with ``local_messages=True`` by a publisher in the same process) and reads 
 Writing (the simulator): the fixed fields of a robot's JointState and Image after their stamp
 are built once (:func:`joint_state_head`, :func:`image_head`); each tick's message is the
 encapsulation, the stamp, that head and the values (:func:`serialized`), the pixels copied once.
+MotorVoltages, LocalWorld and TeamWorldModel are written whole here (:func:`writer`,
+:func:`serialize`), wherever :mod:`omni_runtime.intra` sends them to DDS or keeps them for a tap.
 
 The layout is plain CDR as rmw_fastrtps writes it (XCDR1, little endian: encapsulation
 ``00 01 00 00``), each primitive aligned to its size counted from the end of the 4-byte
