@@ -94,7 +94,11 @@ class MatchReporter:
         self.update()
 
     def set_pending(self, name: str, pending: bool) -> None:
-        """Node ``name`` has (not) settled; reported at the next count, within :data:`PERIOD`."""
+        """Node ``name`` has (not) settled; reported at the next count, within :data:`PERIOD`.
+        The same flag again changes nothing (a recorder says it at every look for topics, every
+        0.5 s: restarting the timer each time would hold its counts off for good)."""
+        if (name in self._settling) == pending:
+            return
         self._set_interval(PERIOD)
         if self._timer is not None:
             self._timer.reset()

@@ -183,9 +183,12 @@ def test_counts_come_later_while_nothing_changes_and_at_once_after_a_change(
     second = reports.wait(lambda m: "/new_topic" in m.topics, timeout=10.0,
                           what="the report with the new subscription")
     assert _entries(second)[("/new_topic", False)] == 0
-    # a node that says it has not settled: the timer's next firing counts at once
+    # a node that says it has not settled: the timer's next firing counts at once; saying it
+    # has settled when it had changes nothing (no count brought forward, none held off)
     for _ in range(3):
         reporter.update()
+    reporter.set_pending("/reporting", False)
+    assert reporter._interval == 4.0
     reporter.set_pending("/reporting", True)
     reports.wait(lambda m: m.pending == ["/reporting"], timeout=5.0 * matching.PERIOD,
                  what="the pending node reported within a period, not after the back-off")
