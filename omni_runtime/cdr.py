@@ -180,6 +180,25 @@ class _Reader:
         """A ``builtin_interfaces/Time``."""
         return _time(*self.stamp())
 
+    def unpack(self, layout: struct.Struct) -> tuple[Any, ...]:
+        """``layout``'s values, which start here (its own padding included)."""
+        self._need(layout.size)
+        values = layout.unpack_from(self.data, self.pos)
+        self.pos += layout.size
+        return values
+
+    def header(self) -> View:
+        stamp = self.time()
+        return View(stamp=stamp, frame_id=self.string())
+
+    def world_object(self) -> View:
+        """An ``omni_msgs/WorldObject``'s fields."""
+        kind, ident, px, py, pz, vx, vy, vz, c0, c1, c2, c3, confidence, sec, nanosec = \
+            self.unpack(_WORLD_OBJECT[(self.pos - 4) % 8])
+        return View(kind=kind, id=ident, position=View(x=px, y=py, z=pz),
+                    velocity=View(x=vx, y=vy, z=vz), covariance=(c0, c1, c2, c3),
+                    confidence=confidence, last_seen=_time(sec, nanosec))
+
     def count(self, least_bytes: int) -> int:
         """A sequence's length, refused where its elements of ``least_bytes`` each could not
         fit in what is left (a garbled count would otherwise make a huge list)."""
@@ -240,10 +259,7 @@ def joint_state(data: Any) -> tuple[tuple[int, int], list[str], tuple[float, ...
     r = _Reader(data)
     stamp = r.stamp()
     r.string()  # frame id
-    count = r.u32()
-    if count > len(data):
-        raise CdrError(f"{count} joint names in {len(data)} bytes")
-    names = [r.string() for _ in range(count)]
+    names = [r.string() for _ in range(r.count(5))]  # a name: its length and at least a NUL
     positions = r.doubles(r.u32())
     r.doubles(r.u32())  # velocities and efforts: not used, but the bytes must hold them
     r.doubles(r.u32())
@@ -264,31 +280,10 @@ def motor_voltages(data: Any) -> tuple[tuple[int, int], tuple[float, float, floa
     return stamp, (a, b, c)
 
 
-def _header(r: _Reader) -> View:
-    stamp = r.time()
-    return View(stamp=stamp, frame_id=r.string())
-
-
 def _time(sec: int, nanosec: int) -> Any:
     t = TimeMsg()  # no arguments: the fast constructor
     t.sec, t.nanosec = sec, nanosec
     return t
-
-
-def _unpack(r: _Reader, layout: struct.Struct) -> tuple[Any, ...]:
-    r._need(layout.size)
-    values = layout.unpack_from(r.data, r.pos)
-    r.pos += layout.size
-    return values
-
-
-def _world_object(r: _Reader) -> View:
-    """An ``omni_msgs/WorldObject``'s fields."""
-    kind, ident, px, py, pz, vx, vy, vz, c0, c1, c2, c3, confidence, sec, nanosec = _unpack(
-        r, _WORLD_OBJECT[(r.pos - 4) % 8])
-    return View(kind=kind, id=ident, position=View(x=px, y=py, z=pz),
-                velocity=View(x=vx, y=vy, z=vz), covariance=(c0, c1, c2, c3),
-                confidence=confidence, last_seen=_time(sec, nanosec))
 
 
 def local_world(data: Any) -> Any:
@@ -298,13 +293,13 @@ def local_world(data: Any) -> Any:
     if msg is not None:
         return msg
     r = _Reader(data)
-    header = _header(r)
+    header = r.header()
     team, robot = r.string(), r.string()
     r.align(8)
-    v = _unpack(r, _POSE_TWIST)
-    ball = _world_object(r)
+    v = r.unpack(_POSE_TWIST)
+    ball = r.world_object()
     ball_visible = r.boolean()
-    obstacles = [_world_object(r) for _ in range(r.count(_WORLD_OBJECT[0].size))]
+    obstacles = [r.world_object() for _ in range(r.count(_WORLD_OBJECT[0].size))]
     return View(header=header, team=team, robot=robot,
                 pose=View(pose=View(position=View(x=v[0], y=v[1], z=v[2]),
                                     orientation=View(x=v[3], y=v[4], z=v[5], w=v[6])),
@@ -319,8 +314,8 @@ def _robot_state(r: _Reader) -> View:
     """An ``omni_msgs/RobotState``'s fields."""
     name = r.string()
     r.align(8)
-    x, y, theta, vx, vy, omega, confidence, active, has_ball, sec, nanosec = _unpack(
-        r, _ROBOT_STATE)
+    x, y, theta, vx, vy, omega, confidence, active, has_ball, sec, nanosec = r.unpack(
+        _ROBOT_STATE)
     return View(name=name, x=x, y=y, theta=theta, vx=vx, vy=vy, omega=omega,
                 confidence=confidence, active=active != 0, has_ball=has_ball != 0,
                 last_report=_time(sec, nanosec))
@@ -333,12 +328,12 @@ def team_world_model(data: Any) -> Any:
     if msg is not None:
         return msg
     r = _Reader(data)
-    header = _header(r)
+    header = r.header()
     team = r.string()
     robots = [_robot_state(r) for _ in range(r.count(5 + _ROBOT_STATE.size))]
-    ball = _world_object(r)
+    ball = r.world_object()
     ball_known = r.boolean()
-    opponents = [_world_object(r) for _ in range(r.count(_WORLD_OBJECT[0].size))]
+    opponents = [r.world_object() for _ in range(r.count(_WORLD_OBJECT[0].size))]
     return View(header=header, team=team, robots=robots, ball=ball, ball_known=ball_known,
                 opponents=opponents, possession=r.u8())
 

@@ -180,7 +180,7 @@ class IntraPublisher(Publisher):
         self._sequence = 0
         self._latched = self.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
         self._kept: deque[Any] = deque(maxlen=max(1, self.qos_profile.depth))
-        self._write = writer(self.msg_type)
+        self._written = writer(self.msg_type) is not None  # by omni_runtime.cdr
         if intra is not None:
             intra.add_publisher(self)
         if tap is not None and not self._latched:  # a recorder subscribes to latched topics
@@ -201,12 +201,14 @@ class IntraPublisher(Publisher):
         out = msg
         # readers in other processes (always DDS where the process has no intra delivery)
         remote = intra is None or self._latched or super().get_subscription_count() > 0
-        if tap is not None and self._topic in tap.wanted:
-            if remote and not raw:
-                out = serialize(msg)  # once: DDS below takes the same bytes
-            tap.keep(self._topic, out, self._sequence)  # else serialized at the tap's flush
-        if remote and out is msg and self._write is not None and not raw:
-            out = self._write(msg)  # for DDS: written here, not by rclpy (cdr.writer)
+        if tap is not None and self._topic not in tap.wanted:
+            tap = None  # not recorded
+        if remote and not raw and (tap is not None or self._written):
+            # once, for DDS below and the tap alike (by omni_runtime.cdr's writer where it has
+            # one, not by rclpy's publish)
+            out = serialize(msg)
+        if tap is not None:
+            tap.keep(self._topic, out, self._sequence)  # a message: serialized at the flush
         if intra is None:
             super().publish(out)
             return

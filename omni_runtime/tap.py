@@ -63,9 +63,9 @@ PERIOD = 0.1
 CLOSE_WAIT = 2.0
 """Wall seconds a stopping process waits for its last batch to be acknowledged."""
 REQUEST_TIMEOUT = 3.0
+"""A recorder's request not renewed for this many wall seconds is dropped."""
 MAX_UNSENT = 20_000
 """Messages kept at most while no recorder's batch reader is matched (then they are dropped)."""
-"""A recorder's request not renewed for this many wall seconds is dropped."""
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
