@@ -239,6 +239,7 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
     by_group = {g: v / sim for g, v in sorted(final.items())}
     return {
         "grouping": grouping, "sim_seconds": sim, "wall_seconds": game["wall_seconds"],
+        "startup_seconds": game["startup_seconds"],
         "real_time_factor": game["real_time_factor"], "processes": len(sampler.procs),
         "steady_span_s": snaps[-1][0] - snaps[0][0] if len(snaps) >= 2 else 0.0,
         "cpu_per_sim_second_steady": steady,
@@ -255,9 +256,11 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
 
 
 def _print(r: dict[str, Any]) -> None:
-    print(f"\n{r['grouping']}: {r['sim_seconds']:.1f} s of sim in {r['wall_seconds']:.1f} s wall "
-          f"= {r['real_time_factor']:.2f}x real time ({r['processes']} processes; 1-min load "
-          f"average {r['load_average_start'][0]:.1f} at the start, "
+    played = r["wall_seconds"] - r["startup_seconds"]
+    print(f"\n{r['grouping']}: {r['sim_seconds']:.1f} s of sim in {played:.1f} s of wall time "
+          f"from the first tick = {r['real_time_factor']:.2f}x real time (and "
+          f"{r['startup_seconds']:.1f} s of start before it; {r['processes']} processes; "
+          f"1-min load average {r['load_average_start'][0]:.1f} at the start, "
           f"{r['load_average'][0]:.1f} at the end, on {os.cpu_count()} cores)")
     if r["sim_seconds"] < 1.0:  # per sim second figures of a match that hardly ran mean nothing
         print(f"  less than one sim second before the timeout: no CPU figures; peak memory "

@@ -18,10 +18,14 @@ none is lost; it is served up to ``_EVENT_PERIOD`` (plus one wait) later.
 
 Service handles (rclpy gives every node six parameter services: 42 in a playing robot's
 process, against its 16 subscriptions and 7 timers) are added to the wait set every
-``_SERVICE_PERIOD`` wall seconds too, and a wait is never longer than the time to the next such
-round, so a request is answered within about that period even in a process nothing else wakes.
+``_SERVICE_PERIOD`` wall seconds too: a round at least that long after the last one with them
+adds them. A round without them never waits past one period after they fell due, so a request
+is answered within about two periods even in a process nothing else wakes (in a round with them
+a request ends the wait at once). A busy process's rounds come far more often than that, and its
+waits never time out for the services: the first version bounded every wait by the time they
+fell due, which in a 4v4 match ended a robot's wait with nothing to do ten times a wall second.
 Adding them every round was most of what filling the wait set cost (51-69 us a round in a
-robot's process, this machine), and a robot's process runs some 175 rounds per sim second. A
+robot's process, this machine), and a robot's process runs some 150 rounds per sim second. A
 request stays queued in its service until taken: none is lost.
 
 A *polled* subscription (``OmniNode.create_subscription(..., polled=True)``: a robot's role engine
@@ -236,8 +240,8 @@ class LeanExecutor(Executor):
             local.spin_thread = threading.get_ident()
             if local.queue:
                 timeout_sec = 0.0  # messages in flight: poll DDS, then run them
-        if self._services:  # never wait past the next round with the services
-            due = max(0.0, self._services_due - time.monotonic())
+        if self._services:  # never wait past a period after the services fell due
+            due = max(0.0, self._services_due + _SERVICE_PERIOD - time.monotonic())
             timeout_sec = due if timeout_sec is None or timeout_sec < 0 else min(timeout_sec, due)
         if self._polled and not self._polls_waited:  # nor, without them, past a quiet spell
             timeout_sec = _POLL_QUIET if timeout_sec is None or timeout_sec < 0 \

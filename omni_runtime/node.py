@@ -9,6 +9,7 @@ clock does not hide them).
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter
 from collections.abc import Sequence
 from typing import Any, ClassVar
@@ -84,6 +85,8 @@ class OmniNode(Node):
     PARAMS: ClassVar[tuple[Param, ...]] = ()
     #: Whether the node's publishers serve the process's tap (the recorder's is not).
     TAPPED: ClassVar[bool] = True
+    #: Wall seconds between two logged rejections (:meth:`reject`; every one is counted).
+    REJECT_LOG_PERIOD: ClassVar[float] = 2.0
 
     def __init__(
         self,
@@ -118,6 +121,7 @@ class OmniNode(Node):
             matches.node_started(self.get_fully_qualified_name())
         self.params: dict[str, Any] = declare_params(self, self.PARAMS, self.on_parameters_changed)
         self.rejections: Counter[str] = Counter()
+        self._reject_logged = -math.inf  # time.monotonic() of the last rejection logged
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", qos.STATE)
         self._diag_timer = self.create_timer(
             1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
@@ -158,15 +162,31 @@ class OmniNode(Node):
         """Called after a run-time change of ``names`` was accepted; nodes override it."""
 
     def reject(self, reason: str) -> None:
-        """Count and log a refused input (a NaN, an out-of-range value, a stale stamp ...)."""
+        """Count and log a refused input (a NaN, an out-of-range value, a stale stamp ...):
+        every one counted (``/diagnostics`` gives the counts), at most one logged per
+        ``REJECT_LOG_PERIOD`` wall seconds.
+
+        The throttle is kept here, not given to rclpy's logger (``throttle_duration_sec``): that
+        logger finds its caller's file and line with ``inspect`` before it looks at the throttle,
+        some 0.1 ms a call, and a localization that refuses sightings refuses several a frame
+        (2.5 % of such a robot process's CPU, cProfile in a 4v4 match)."""
         self.rejections[reason] += 1
-        self.get_logger().warning(f"rejected input: {reason}", throttle_duration_sec=2.0)
+        now = time.monotonic()
+        if now - self._reject_logged >= self.REJECT_LOG_PERIOD:
+            self._reject_logged = now
+            self.get_logger().warning(f"rejected input: {reason}")
 
     def diagnostic_values(self) -> dict[str, str]:
         """Extra key/values for /diagnostics; nodes override to add their own figures."""
         return {}
 
     def publish_diagnostics(self) -> None:
+        """This node's DiagnosticStatus on ``/diagnostics`` (its timer's, once a wall second),
+        built only if someone reads it: a subscription, or a recorder through the tap (in an
+        unrecorded match nobody does, and each robot process's six nodes built theirs for
+        nothing)."""
+        if not intra.has_readers(self._diag_pub):
+            return
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if self.rejections else DiagnosticStatus.OK,
             name=self.get_fully_qualified_name(),

@@ -113,6 +113,25 @@ def test_a_service_is_answered_by_an_executor_waiting_without_timeout(ros: RosHa
     assert not thread.is_alive()
 
 
+def test_a_busy_executor_never_waits_out_the_service_period(ros: RosHarness) -> None:
+    """A process woken every 10 ms (a robot's 100 Hz ticks) adds its services on a round that
+    comes anyway: none of its waits ends on a timeout for them. The first version bounded every
+    wait by the time they fell due, so one round in ten (every _SERVICE_PERIOD) ran nothing."""
+    with _own_executor(ros, "busy") as (_context, executor, node):
+        node.declare_parameter("gain", 1.0)  # its parameter services are in the executor
+        fired: list[float] = []
+        node.create_timer(0.01, lambda: fired.append(time.monotonic()))
+        for _ in range(5):  # the first rounds: the wait set built, the timer's first call
+            executor.spin_once(None)
+        empty = 0
+        for _ in range(150):  # 1.5 s: fifteen service periods
+            before = len(fired)
+            executor.spin_once(None)
+            empty += len(fired) == before
+    # with the old bound about 15 rounds ran nothing; a starved wait may rarely overrun a period
+    assert empty <= 3, f"{empty} of 150 rounds ran nothing"
+
+
 def test_a_callback_that_shuts_the_context_down_ends_the_spin(ros: RosHarness) -> None:
     """The context is checked once a round, after the wait: a callback that shuts it down
     ends the next round with ExternalShutdownException (rclpy's way; later rounds return at
