@@ -27,15 +27,22 @@ def robot_stack(ns: str, start: tuple[float, float, float], *, vision: bool = Tr
                 control: dict[str, Any] | None = None, play: bool = False,
                 heads: int = 3, localize: bool | None = None,
                 localization: dict[str, Any] | None = None) -> list[NodeSpec]:
-    """One robot's nodes under ``ns``: [vision,] [localization,] odometry, control [, kicker,
+    """One robot's nodes under ``ns``: [vision,] odometry, control [, localization] [, kicker,
     role engine]. ``localize`` defaults to ``vision``: without either the pose comes from
-    elsewhere (a bridge's ``pose``); localization without vision runs on odometry alone."""
-    specs = [NodeSpec("omni_kinematics.node:OdometryNode", "odometry", ns,
-                      {"publish_tf": False}, group=ns),
-             NodeSpec("omni_control.node:ControlNode", "control", ns,
-                      {**CALIBRATED_GAINS, **(control or {})}, group=ns)]
-    if vision:
-        specs.append(NodeSpec("omni_vision.node:VisionNode", "vision", ns, group=ns))
+    elsewhere (a bridge's ``pose``); localization without vision runs on odometry alone.
+
+    Vision comes first: a process takes the messages of one round in the order its nodes were
+    added, so a camera tick's image is taken before its encoders, and the observations reach
+    localization before the odometry of the same stamp, which is then fused at once. The other
+    way round localization held the odometry and armed its ``vision_wait`` timer until the
+    observations came later in the same round; arming a timer (rcl's reset) triggers its guard
+    condition, so the process's next wait returned at once with nothing to do: up to 30 empty
+    rounds per sim second in each robot's process of a 4v4 match."""
+    specs = [NodeSpec("omni_vision.node:VisionNode", "vision", ns, group=ns)] if vision else []
+    specs += [NodeSpec("omni_kinematics.node:OdometryNode", "odometry", ns,
+                       {"publish_tf": False}, group=ns),
+              NodeSpec("omni_control.node:ControlNode", "control", ns,
+                       {**CALIBRATED_GAINS, **(control or {})}, group=ns)]
     if vision if localize is None else localize:
         x, y, th = start
         specs.append(NodeSpec("omni_localization.node:LocalizationNode", "localization", ns,

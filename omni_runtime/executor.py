@@ -38,6 +38,12 @@ deliveries included, so they never hold up a control chain. Measured in an unrec
 the team world model alone woke each robot's process 28 times per sim second, a wake-up costing a
 round (250-370 us of CPU there).
 
+The callbacks of one round run in the order their nodes were added (and within a node, their
+entities were made): rclpy's executors keep their nodes in a set, so two processes of the same
+stack took the same round's messages in different orders. A robot's stack relies on the order:
+its vision, added first, takes a camera tick's image before odometry takes the encoders of the
+same tick (``omni_bringup.stack.robot_stack``).
+
 Callback groups are not consulted: every callback runs in the spinning thread, one at a time, which
 is what a mutually exclusive group guarantees anyway.
 """
@@ -86,6 +92,7 @@ class LeanExecutor(Executor):
         #: a round every 50 ms) raises it, or a fast stream outruns the rounds
         self.max_take = _MAX_TAKE
         self._dirty = True
+        self._order: dict[Any, None] = {}  # the nodes in the order they were added
         self._wait_set: Any = None
         self._subs: list[Subscription] = []
         self._polled: list[Subscription] = []
@@ -120,15 +127,20 @@ class LeanExecutor(Executor):
 
     def add_node(self, node: Any) -> bool:
         self._dirty = True
-        return super().add_node(node)
+        added = super().add_node(node)
+        if added:
+            self._order[node] = None
+        return added
 
     def remove_node(self, node: Any) -> None:
         self._dirty = True
         super().remove_node(node)
+        self._order.pop(node, None)
 
     # -- building -------------------------------------------------------------------------
     def _rebuild(self) -> None:
-        nodes = self.get_nodes()
+        present = set(self.get_nodes())
+        nodes = [n for n in self._order if n in present]  # in the order they were added
         self._subs = [s for n in nodes for s in n.subscriptions]
         self._timers = [t for n in nodes for t in n.timers]
         self._clients = [c for n in nodes for c in n.clients]

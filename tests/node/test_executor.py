@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 import rclpy
@@ -130,6 +130,32 @@ def test_a_busy_executor_never_waits_out_the_service_period(ros: RosHarness) -> 
             empty += len(fired) == before
     # with the old bound about 15 rounds ran nothing; a starved wait may rarely overrun a period
     assert empty <= 3, f"{empty} of 150 rounds ran nothing"
+
+
+def test_a_round_runs_its_callbacks_in_the_order_the_nodes_were_added(ros: RosHarness) -> None:
+    """Eight nodes, each with a subscription to one topic, all ready in the same round: their
+    callbacks run in the order the nodes were added (rclpy keeps its nodes in a set, and the
+    first version took them in its order: 1 in 40,320 to come out right by chance)."""
+    with _own_executor(ros, "first") as (context, executor, first):
+        nodes = [first] + [Node(f"n{i}", context=context) for i in range(1, 8)]
+        got: list[str] = []
+        for node in nodes[1:]:
+            executor.add_node(node)
+        def callback(name: str) -> Callable[[String], None]:
+            return lambda _msg: got.append(name)
+
+        for node in nodes:
+            node.create_subscription(String, "/order", callback(node.get_name()), qos.COMMAND)
+        pub = ros.publisher(String, "/order")
+        ros.wait_for_subscribers(pub, count=8)
+        executor.spin_once(0.1)  # the wait set with the eight subscriptions
+        pub.publish(String(data="one"))
+        time.sleep(0.3)  # delivered to all eight readers before the next round looks
+        executor.spin_once(1.0)
+        assert got == [n.get_name() for n in nodes]
+        for node in nodes[1:]:
+            executor.remove_node(node)
+            node.destroy_node()
 
 
 def test_a_callback_that_shuts_the_context_down_ends_the_spin(ros: RosHarness) -> None:
