@@ -1,6 +1,6 @@
 """CDR by hand for the busiest messages: the simulator's sensor messages built as bytes, and
 JointState, MotorVoltages, LocalWorld and TeamWorldModel read from their bytes (the last three
-also written).
+also written, and a robot's Odometry and PoseWithCovarianceStamped: :func:`writer`).
 
 Each tick every robot's odometry takes a ``sensor_msgs/JointState`` from the simulator (or the
 motor board), and the simulator takes a ``omni_msgs/MotorVoltages`` from every robot's control:
@@ -367,6 +367,23 @@ def _write_team_world_model(msg: Any) -> _Writer:
     return w.add(_U8.pack(msg.possession))
 
 
+def _write_pose_with_covariance_stamped(msg: Any) -> _Writer:
+    p = msg.pose
+    q, o = p.pose.position, p.pose.orientation
+    return _Writer().header(msg.header).align(8).pack(
+        _POSE_COVARIANCE, q.x, q.y, q.z, o.x, o.y, o.z, o.w, *p.covariance.tolist())
+
+
+def _write_odometry(msg: Any) -> _Writer:
+    p, t = msg.pose, msg.twist
+    q, o, v, w = p.pose.position, p.pose.orientation, t.twist.linear, t.twist.angular
+    return _Writer().header(msg.header).string(msg.child_frame_id).align(8).pack(
+        _ODOMETRY, q.x, q.y, q.z, o.x, o.y, o.z, o.w, *p.covariance.tolist(),
+        v.x, v.y, v.z, w.x, w.y, w.z, *t.covariance.tolist())
+
+
+_POSE_COVARIANCE = struct.Struct("<43d")  # pose (7 f64), its covariance (36)
+_ODOMETRY = struct.Struct("<85d")  # pose and covariance, twist (6 f64) and covariance (36)
 _VOLTAGES = struct.Struct("<3d")
 _U8 = struct.Struct("<B")
 _BOOL = (b"\x00", b"\x01")
@@ -374,15 +391,19 @@ _WRITERS: dict[str, Any] = {
     "omni_msgs.msg._motor_voltages": _write_motor_voltages,
     "omni_msgs.msg._local_world": _write_local_world,
     "omni_msgs.msg._team_world_model": _write_team_world_model,
+    "geometry_msgs.msg._pose_with_covariance_stamped": _write_pose_with_covariance_stamped,
+    "nav_msgs.msg._odometry": _write_odometry,
 }
 
 
 @functools.cache
 def writer(msg_type: Any) -> Callable[[Any], bytes] | None:
     """How this module writes messages of ``msg_type`` as CDR bytes (MotorVoltages, LocalWorld,
-    TeamWorldModel), or None: rclpy's ``serialize_message`` builds its C message field by field
-    first (warm, this machine: LocalWorld with 4 obstacles 35 -> 20 us, TeamWorldModel 25 -> 15
-    us, MotorVoltages 5.7 -> 3.2 us). A value these writers cannot pack (an integer out of its
+    TeamWorldModel; and a robot's 100 Hz odometry and pose, ``nav_msgs/Odometry`` and
+    ``geometry_msgs/PoseWithCovarianceStamped``, which only a recorder's tap or a process of
+    their own serializes), or None: rclpy's ``serialize_message`` builds its C message field by
+    field first (warm, this machine: LocalWorld with 4 obstacles 35 -> 20 us, TeamWorldModel 25
+    -> 15 us, MotorVoltages 5.7 -> 3.2 us). A value these writers cannot pack (an integer out of its
     field's range, a fixed array of another length) goes to rclpy, whose conversion says what
     is wrong with it."""
     write = _WRITERS.get(msg_type.__module__)

@@ -69,7 +69,7 @@ from rclpy.timer import Timer
 from rclpy.utilities import timeout_sec_to_nsec
 from rclpy.waitable import Waitable
 
-from omni_runtime import intra
+from omni_runtime import intra, tap
 
 __all__ = ["LeanExecutor"]
 
@@ -120,6 +120,7 @@ class LeanExecutor(Executor):
         # published in the process are run at the end of the round that published them; a
         # guard condition wakes the wait when one is published from another thread
         self._intra = intra.for_context(self._context)
+        self._tap = tap.for_context(self._context)  # sends its batches after rounds
         self._intra_guard: GuardCondition | None = None
         if self._intra is not None:
             self._intra_guard = GuardCondition(None, None, context=self._context)
@@ -327,6 +328,8 @@ class LeanExecutor(Executor):
                 local.drain(self._call)
         if woken:
             self._last_round = time.monotonic()
+            if self._tap is not None:
+                self._tap.after_round()
         self._run_tasks()
 
     def _take_all(self, sub: Subscription) -> None:

@@ -16,7 +16,12 @@ How:
   every message the process's nodes publish on such a topic is serialized once
   (``rclpy.serialization``; the same bytes go on to DDS when a reader in another process wants
   them, so nothing is serialized twice) and kept with its wall-clock time and its publisher's
-  count. Every :data:`PERIOD` (wall time) the kept messages go out in one ``TapBatch``.
+  count. Every :data:`PERIOD` (wall time) the kept messages go out in one ``TapBatch``: at the end
+  of the first executor round that comes that long after the last batch
+  (:class:`~omni_runtime.executor.LeanExecutor` calls :meth:`Tap.after_round`), so a busy
+  process sends its batches on rounds it runs anyway, and otherwise on the tap's own timer every
+  :data:`IDLE_PERIOD`. (A 10 Hz timer, as before, woke every process of a recorded 4v4 match ten
+  times a wall second besides its 100 Hz rounds.)
 - The tap latches the list of every publisher it could serve (topic and node) on
   :data:`ENDPOINTS_TOPIC` whenever it changes, with the process's nodes, made or still being
   made. From it the recorder decides per topic: it taps a topic when every publisher of it in
@@ -31,7 +36,9 @@ How:
   no callback but a timer's, each a wake of the process.)
 
 Limits: a process killed by SIGKILL loses the messages it published since its last batch (at
-most :data:`PERIOD`); a process stopped by SIGINT sends them when its nodes are destroyed.
+most :data:`PERIOD` in a process whose rounds come that often, as a match's all do; at most
+:data:`IDLE_PERIOD` in one that has hardly anything to do, and so to send); a process stopped by
+SIGINT sends them when its nodes are destroyed.
 """
 
 from __future__ import annotations
@@ -50,7 +57,7 @@ from omni_runtime import qos
 from omni_runtime.cdr import serialize
 from omni_runtime.per_context import PerContext
 
-__all__ = ["BATCH_QOS", "BATCH_TOPIC", "ENDPOINTS_TOPIC", "PERIOD", "PREFIX",
+__all__ = ["BATCH_QOS", "BATCH_TOPIC", "ENDPOINTS_TOPIC", "IDLE_PERIOD", "PERIOD", "PREFIX",
            "REQUEST_TIMEOUT", "REQUEST_TOPIC", "Tap", "enable", "for_context", "participant_of"]
 
 PREFIX = "/_tap/"
@@ -59,7 +66,9 @@ BATCH_TOPIC = PREFIX + "batch"
 ENDPOINTS_TOPIC = PREFIX + "endpoints"
 REQUEST_TOPIC = PREFIX + "request"
 PERIOD = 0.1
-"""Wall seconds between two batches of a process."""
+"""Wall seconds between two batches of a busy process (at the end of its rounds)."""
+IDLE_PERIOD = 1.0
+"""Wall seconds of the tap's timer, which sends what the rounds did not."""
 CLOSE_WAIT = 2.0
 """Wall seconds a stopping process waits for its last batch to be acknowledged."""
 REQUEST_TIMEOUT = 3.0
@@ -100,6 +109,7 @@ class Tap:
         self._sequences: list[int] = []
         self._data: list[Any] = []  # CDR bytes, or messages serialized at the flush
         self._seq = 0
+        self._flushed = 0.0  # time.monotonic() of the last flush
         self._node: Node | None = None
         self._pub: Any = None
         self._timer: Any = None
@@ -122,7 +132,7 @@ class Tap:
             "")
         Node.create_subscription(node, TapRequest, REQUEST_TOPIC, self._on_request,
                                 qos.ANNOUNCEMENTS)
-        self._timer = node.create_timer(PERIOD, self.flush,
+        self._timer = node.create_timer(IDLE_PERIOD, self.flush,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def add_endpoint(self, publisher: Any, topic: str, node_name: str) -> None:
@@ -194,6 +204,12 @@ class Tap:
                 del self._requests[recorder]
         self.wanted = frozenset().union(*(t for _, t in self._requests.values()))
 
+    def after_round(self) -> None:
+        """The end of an executor round: send what was kept if :data:`PERIOD` has passed since
+        the last batch (module docstring)."""
+        if self._data and time.monotonic() - self._flushed >= PERIOD:
+            self.flush()
+
     def flush(self) -> None:
         """Send what was kept (a request that lapsed since does not take back what was kept
         under it), and the endpoints when due. While no recorder's batch reader is matched,
@@ -203,6 +219,7 @@ class Tap:
         one asked for it any longer."""
         if self._pub is None:
             return
+        self._flushed = time.monotonic()
         self.announce()
         self._update_wanted()
         matched = self._pub.get_subscription_count() > 0

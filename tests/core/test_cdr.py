@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
 from omni_msgs.msg import LocalWorld, MotorVoltages, RobotState, TeamWorldModel, WorldObject
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -102,6 +104,33 @@ def _team_world_model(rng: np.random.Generator) -> TeamWorldModel:
         m.robots.append(r)
     m.ball = _world_object(rng)
     m.opponents = [_world_object(rng) for _ in range(int(rng.integers(0, 8)))]
+    return m
+
+
+def _pose(rng: np.random.Generator, p: Any) -> None:
+    """A random pose with covariance into ``p`` (a ``geometry_msgs/PoseWithCovariance``)."""
+    q = p.pose
+    q.position.x, q.position.y, q.position.z = (float(v) for v in rng.normal(0, 5, 3))
+    q.orientation.x, q.orientation.y, q.orientation.z, q.orientation.w = \
+        (float(v) for v in rng.normal(0, 1, 4))
+    p.covariance = [float(v) for v in rng.normal(0, 1, 36)]
+
+
+def _pose_stamped(rng: np.random.Generator) -> PoseWithCovarianceStamped:
+    m = PoseWithCovarianceStamped()
+    m.header.stamp.sec, m.header.frame_id = int(rng.integers(-2**31, 2**31)), _text(rng)
+    _pose(rng, m.pose)
+    return m
+
+
+def _odometry(rng: np.random.Generator) -> Odometry:
+    m = Odometry(child_frame_id=_text(rng))
+    m.header.stamp.nanosec, m.header.frame_id = int(rng.integers(0, 10**9)), _text(rng)
+    _pose(rng, m.pose)
+    t = m.twist.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = \
+        (float(v) for v in rng.normal(0, 1, 6))
+    m.twist.covariance = [float(v) for v in rng.normal(0, 1, 36)]
     return m
 
 
@@ -202,8 +231,10 @@ def test_another_encapsulation_goes_to_rclpy() -> None:
 
 
 @pytest.mark.parametrize("make, msg_type", [(_local_world, LocalWorld),
-                                            (_team_world_model, TeamWorldModel)])
-def test_world_models_written_here_read_back_as_rclpy_wrote_them(make: Any,
+                                            (_team_world_model, TeamWorldModel),
+                                            (_odometry, Odometry),
+                                            (_pose_stamped, PoseWithCovarianceStamped)])
+def test_messages_written_here_read_back_as_rclpy_wrote_them(make: Any,
                                                                   msg_type: Any) -> None:
     rng = np.random.default_rng(9)
     assert cdr.writer(msg_type) is not None

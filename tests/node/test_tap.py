@@ -68,6 +68,7 @@ def test_the_recorder_takes_a_process_s_topics_from_its_tap(ros: RosHarness,
     path = tmp_path / "tap.mcap"
     recorder, diag = _recorder(ros, path)
     report = ros.subscribe(String, "/tap/report", qos.LATCHED)
+    batches = ros.subscribe(TapBatch, tap.BATCH_TOPIC, tap.BATCH_QOS)
     source = subprocess.Popen([sys.executable, str(SOURCE)], env=ros.env())
     try:
         # a batch that does not add up is refused, and changes nothing in the file
@@ -89,6 +90,12 @@ def test_the_recorder_takes_a_process_s_topics_from_its_tap(ros: RosHarness,
         assert _stop(recorder) == 0
     data = json.loads(got.data)
     assert data["got"] == list(range(1, 301))
+    # the source's process runs a round every 10 ms: its batches go out every tap.PERIOD at the
+    # end of one (the tap's own timer would send one every tap.IDLE_PERIOD)
+    spans = [(b.log_times[-1] - b.log_times[0]) * 1e-9 for b in batches.messages
+             if "/tap/count" in b.topics]
+    assert len(spans) >= 15, f"{len(spans)} batches for 3 s of counting"
+    assert max(spans) < 0.5 * tap.IDLE_PERIOD, spans
     assert data["wanted"] == ["/tap/count", "/tap/echo"]
     assert values["topics from taps"] == "2"
     assert int(values["refused batches"]) >= 1
