@@ -1,6 +1,7 @@
 """CDR by hand for the busiest messages: the simulator's sensor messages built as bytes, and
 JointState, MotorVoltages, LocalWorld and TeamWorldModel read from their bytes (the last three
-also written, and a robot's Odometry and PoseWithCovarianceStamped: :func:`writer`).
+also written, and a robot's Odometry, PoseWithCovarianceStamped and VisionObservations:
+:func:`writer`).
 
 Each tick every robot's odometry takes a ``sensor_msgs/JointState`` from the simulator (or the
 motor board), and the simulator takes a ``omni_msgs/MotorVoltages`` from every robot's control:
@@ -58,19 +59,31 @@ _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 
 
-def _world_object_layouts() -> list[struct.Struct]:
-    """A WorldObject's bytes (kind u8, id u32, position, velocity and covariance[4] as ten
-    f64, confidence f32, last_seen i32 + u32) as one struct for each offset modulo 8 it can
-    start at: the padding before the id and before the doubles depends on it."""
+def _layouts(fields: str) -> list[struct.Struct]:
+    """A struct's primitive ``fields`` (``struct`` codes, space-separated, a count before a code
+    for several: ``"B I 10d"``) as one ``struct.Struct`` for each offset modulo 8 it can start
+    at: the padding before each field (to its size, counted from the payload's start) depends
+    on it."""
     out = []
     for start in range(8):
-        at_id = start + 1 + (-(start + 1) % 4)
-        at_doubles = at_id + 4 + (-(at_id + 4) % 8)
-        out.append(struct.Struct(f"<B{at_id - start - 1}xI{at_doubles - at_id - 4}x10dfiI"))
+        at, fmt = start, "<"
+        for field in fields.split():
+            code, count = field[-1], int(field[:-1] or 1)
+            size = struct.calcsize(code)
+            pad = -at % size
+            fmt += f"{pad}x{field}" if pad else field
+            at += pad + count * size
+        out.append(struct.Struct(fmt))
     return out
 
 
-_WORLD_OBJECT = _world_object_layouts()
+# a WorldObject: kind u8, id u32, position, velocity and covariance[4] as ten f64, confidence
+# f32, last_seen i32 + u32
+_WORLD_OBJECT = _layouts("B I 10d f i I")
+# VisionObservations' elements (omni_msgs/GoalObservation, FlagObservation, ObjectObservation)
+_GOAL_OBSERVATION = _layouts("B 4d ? ? f")
+_FLAG_OBSERVATION = _layouts("B B 2d ? f f")
+_OBJECT_OBSERVATION = _layouts("B 2d ? f f")
 _POSE_TWIST = struct.Struct("<49df")  # pose (7 f64), covariance (36), twist (6), a f32
 _ROBOT_STATE = struct.Struct("<6df2B2xiI")  # after the name, 8-aligned: the rest of a RobotState
 
@@ -382,6 +395,22 @@ def _write_odometry(msg: Any) -> _Writer:
         v.x, v.y, v.z, w.x, w.y, w.z, *t.covariance.tolist())
 
 
+def _write_vision_observations(msg: Any) -> _Writer:
+    w = _Writer().header(msg.header).u32(len(msg.goals))
+    for g in msg.goals:
+        w.pack(_GOAL_OBSERVATION[w.size % 8], g.goal, g.left_bearing, g.right_bearing,
+               g.centre_bearing, g.distance, g.has_distance, g.occluded, g.confidence)
+    w.u32(len(msg.flags))
+    for f in msg.flags:
+        w.pack(_FLAG_OBSERVATION[w.size % 8], f.flag, f.end, f.bearing, f.distance,
+               f.has_distance, f.size, f.confidence)
+    w.u32(len(msg.objects))
+    for o in msg.objects:
+        w.pack(_OBJECT_OBSERVATION[w.size % 8], o.kind, o.bearing, o.distance, o.has_distance,
+               o.size, o.confidence)
+    return w
+
+
 _POSE_COVARIANCE = struct.Struct("<43d")  # pose (7 f64), its covariance (36)
 _ODOMETRY = struct.Struct("<85d")  # pose and covariance, twist (6 f64) and covariance (36)
 _VOLTAGES = struct.Struct("<3d")
@@ -393,19 +422,23 @@ _WRITERS: dict[str, Any] = {
     "omni_msgs.msg._team_world_model": _write_team_world_model,
     "geometry_msgs.msg._pose_with_covariance_stamped": _write_pose_with_covariance_stamped,
     "nav_msgs.msg._odometry": _write_odometry,
+    "omni_msgs.msg._vision_observations": _write_vision_observations,
 }
 
 
 @functools.cache
 def writer(msg_type: Any) -> Callable[[Any], bytes] | None:
-    """How this module writes messages of ``msg_type`` as CDR bytes (MotorVoltages, LocalWorld,
-    TeamWorldModel; and a robot's 100 Hz odometry and pose, ``nav_msgs/Odometry`` and
-    ``geometry_msgs/PoseWithCovarianceStamped``, which only a recorder's tap or a process of
-    their own serializes), or None: rclpy's ``serialize_message`` builds its C message field by
-    field first (warm, this machine: LocalWorld with 4 obstacles 35 -> 20 us, TeamWorldModel 25
-    -> 15 us, MotorVoltages 5.7 -> 3.2 us). A value these writers cannot pack (an integer out of its
-    field's range, a fixed array of another length) goes to rclpy, whose conversion says what
-    is wrong with it."""
+    """How this module writes messages of ``msg_type`` as CDR bytes, or None.
+
+    The types: MotorVoltages, LocalWorld and TeamWorldModel, which go to other processes; and
+    what only a recorder's tap or a process of their own serializes: a robot's 100 Hz
+    ``nav_msgs/Odometry`` and ``geometry_msgs/PoseWithCovarianceStamped`` and its 30 Hz
+    ``omni_msgs/VisionObservations``. rclpy's ``serialize_message`` builds its C message field
+    by field first; warm, this machine, rclpy's against these: LocalWorld with 4 obstacles 35 /
+    20 us, TeamWorldModel 25 / 15, MotorVoltages 5.7 / 3.2, Odometry 7.0 / 4.4,
+    PoseWithCovarianceStamped 4.5 / 2.8, VisionObservations (2 goals, 4 flags, 7 objects) 14.4
+    / 8.6. A value these writers cannot pack (an integer out of its field's range, a fixed array
+    of another length) goes to rclpy, whose conversion says what is wrong with it."""
     write = _WRITERS.get(msg_type.__module__)
     if write is None:
         return None

@@ -9,7 +9,17 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
-from omni_msgs.msg import LocalWorld, MotorVoltages, RobotState, TeamWorldModel, WorldObject
+from omni_msgs.msg import (
+    FlagObservation,
+    GoalObservation,
+    LocalWorld,
+    MotorVoltages,
+    ObjectObservation,
+    RobotState,
+    TeamWorldModel,
+    VisionObservations,
+    WorldObject,
+)
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
@@ -134,6 +144,36 @@ def _odometry(rng: np.random.Generator) -> Odometry:
     return m
 
 
+def _observations(rng: np.random.Generator) -> VisionObservations:
+    m = VisionObservations()
+    m.header.stamp.sec, m.header.frame_id = int(rng.integers(0, 2**31)), _text(rng)
+
+    def f64(n: int) -> list[float]:
+        return [float(v) for v in rng.normal(0, 3, n)]
+
+    def flag() -> bool:
+        return bool(rng.random() < 0.5)
+
+    for _ in range(int(rng.integers(0, 3))):
+        a, b, c, d = f64(4)
+        m.goals.append(GoalObservation(goal=int(rng.integers(0, 256)), left_bearing=a,
+                                       right_bearing=b, centre_bearing=c, distance=d,
+                                       has_distance=flag(), occluded=flag(),
+                                       confidence=float(rng.random())))
+    for _ in range(int(rng.integers(0, 5))):
+        a, b, c = f64(3)
+        m.flags.append(FlagObservation(flag=int(rng.integers(0, 256)),
+                                       end=int(rng.integers(0, 256)), bearing=a, distance=b,
+                                       has_distance=flag(), size=c,
+                                       confidence=float(rng.random())))
+    for _ in range(int(rng.integers(0, 9))):
+        a, b, c = f64(3)
+        m.objects.append(ObjectObservation(kind=int(rng.integers(0, 256)), bearing=a,
+                                           distance=b, has_distance=flag(), size=c,
+                                           confidence=float(rng.random())))
+    return m
+
+
 def _same_fields(view: Any, msg: Any, path: str = "msg") -> None:
     """Every field of ``msg`` (a message as rclpy reads it) is in ``view`` under its name with
     the same value; sequences and arrays element by element."""
@@ -233,7 +273,8 @@ def test_another_encapsulation_goes_to_rclpy() -> None:
 @pytest.mark.parametrize("make, msg_type", [(_local_world, LocalWorld),
                                             (_team_world_model, TeamWorldModel),
                                             (_odometry, Odometry),
-                                            (_pose_stamped, PoseWithCovarianceStamped)])
+                                            (_pose_stamped, PoseWithCovarianceStamped),
+                                            (_observations, VisionObservations)])
 def test_messages_written_here_read_back_as_rclpy_wrote_them(make: Any,
                                                                   msg_type: Any) -> None:
     rng = np.random.default_rng(9)
