@@ -280,6 +280,9 @@ class Progress:
     """One line on ``stream``: sim time, score, real-time factor. On a terminal it updates in
     place (at most 5 times a second); otherwise a plain line every ``period`` wall seconds."""
 
+    MIN_WALL = 1.0
+    """Wall seconds of play before the line gives a real-time factor."""
+
     def __init__(self, total: float, stream: Any = None, period: float = 10.0) -> None:
         self.stream = stream or sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -289,15 +292,15 @@ class Progress:
         self.shown = False
 
     def line(self, sim: float, wall: float, score: tuple[int, int]) -> str:
-        rtf = sim / wall if wall > 0 else 0.0
+        # the first line comes at the first tick, a few ms of wall time in: no factor yet
+        rate = f"{sim / wall:.2f}x real time" if wall >= self.MIN_WALL else "- real time"
         if math.isfinite(self.total):
             frac = min(sim / self.total, 1.0) if self.total > 0 else 1.0
             filled = round(20 * frac)
             head = f"[{'#' * filled}{'.' * (20 - filled)}] {sim:6.1f}/{self.total:.0f} s"
         else:
             head = f"sim {sim:6.1f} s"
-        return (f"{head} | cyan {score[0]} : {score[1]} magenta | wall {wall:5.0f} s | "
-                f"{rtf:.2f}x real time")
+        return f"{head} | cyan {score[0]} : {score[1]} magenta | wall {wall:5.0f} s | {rate}"
 
     def update(self, sim: float, wall: float, score: tuple[int, int], force: bool = False) -> None:
         now = time.monotonic()

@@ -39,6 +39,13 @@ def test_progress_into_a_pipe_prints_plain_lines_now_and_then():
     assert out.getvalue() == "sim    1.0 s | cyan 0 : 0 magenta | wall     4 s | 0.25x real time\n"
 
 
+def test_progress_gives_no_factor_in_the_first_wall_second():
+    """The first line comes at the first tick: 0.01 s of sim in 0.02 ms of wall time is no
+    real-time factor (it showed 510.75x)."""
+    assert Progress(45.0).line(0.01, 2e-5, (0, 0)).endswith("wall     0 s | - real time")
+    assert Progress(45.0).line(1.2, 1.0, (0, 0)).endswith("| 1.20x real time")
+
+
 def test_domain_ids_for_parallel_matches():
     assert _domains("80", 3) == [80, 81, 82]
     assert _domains("80,85", 2) == [80, 85]
