@@ -14,7 +14,8 @@ How:
   (``omni_msgs/TapRequest``, latched), hidden topics.
 - A recorder (``omni_bringup.recorder``) asks for the topics it takes from taps. From then on,
   every message the process's nodes publish on such a topic is serialized once
-  (``rclpy.serialization``; the same bytes go on to DDS when a reader in another process wants
+  (:func:`omni_runtime.cdr.serialize`: this project's writers where they have one, else
+  ``rclpy.serialization``; the same bytes go on to DDS when a reader in another process wants
   them, so nothing is serialized twice) and kept with its wall-clock time and its publisher's
   count. Every :data:`PERIOD` (wall time) the kept messages go out in one ``TapBatch``: at the end
   of the first executor round that comes that long after the last batch
