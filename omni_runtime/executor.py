@@ -96,6 +96,7 @@ class LeanExecutor(Executor):
         self._wait_set: Any = None
         self._subs: list[Subscription] = []
         self._polled: list[Subscription] = []
+        self._polled_set: set[Subscription] = set()  # the same, looked up per ready one
         self._polled_handles: list[Any] = []
         self._last_round = 0.0  # time.monotonic() at the end of the last woken round
         self._polls_waited = False  # this round's wait set has the polled subscriptions
@@ -170,10 +171,11 @@ class LeanExecutor(Executor):
         self._guard_by_ptr = {g.handle.pointer: g for g in self._guards}
         self._own_guards = {g.handle.pointer for g in own}
         self._polled = [s for s in self._subs if getattr(s, "polled", False)]
+        self._polled_set = set(self._polled)
         self._polled_handles = [s.handle for s in self._polled]
         # the C handles, looked up once: a property call per entity and round cost more than
         # adding it to the wait set
-        self._handles = ([s.handle for s in self._subs if not getattr(s, "polled", False)],
+        self._handles = ([s.handle for s in self._subs if s not in self._polled_set],
                          [c.handle for c in self._clients],
                          [v.handle for v in self._services], [t.handle for t in self._timers],
                          [g.handle for g in (*self._guards, *own, *woken)])
@@ -301,7 +303,7 @@ class LeanExecutor(Executor):
         for ptr in ready_subs:
             sub = self._sub_by_ptr.get(ptr)
             if sub is not None:
-                if self._polls_waited and getattr(sub, "polled", False):
+                if self._polls_waited and sub in self._polled_set:
                     polled_ready.append(sub)  # after the round's own messages, as below
                 else:
                     self._take_all(sub)
