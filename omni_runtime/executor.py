@@ -141,8 +141,9 @@ class LeanExecutor(Executor):
 
     # -- building -------------------------------------------------------------------------
     def _rebuild(self) -> None:
+        # in the order they were added; rclpy's shutdown empties its set without remove_node
         present = set(self.get_nodes())
-        nodes = [n for n in self._order if n in present]  # in the order they were added
+        nodes = [n for n in self._order if n in present]
         self._subs = [s for n in nodes for s in n.subscriptions]
         self._timers = [t for n in nodes for t in n.timers]
         self._clients = [c for n in nodes for c in n.clients]
