@@ -47,6 +47,7 @@ from __future__ import annotations
 import os
 import socket
 import time
+from array import array
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -105,10 +106,9 @@ class Tap:
         self._endpoints: dict[int, str] = {}  # id(publisher) -> "topic node"
         self._nodes: dict[str, bool] = {}  # fully qualified name -> made
         self._changed = True  # endpoints or nodes changed since they were last announced
-        self._topics: list[str] = []
-        self._times: list[int] = []
-        self._sequences: list[int] = []
-        self._data: list[Any] = []  # CDR bytes, or messages serialized at the flush
+        # per kept message: topic, wall time (ns), sequence, and its CDR bytes or the message
+        # itself (serialized at the flush)
+        self._kept: list[tuple[str, int, int, Any]] = []
         self._seq = 0
         self._flushed = 0.0  # time.monotonic() of the last flush
         self._node: Node | None = None
@@ -183,10 +183,7 @@ class Tap:
         serialized at the next flush (published messages are never changed: omni_runtime.intra's
         rule). Serializing a batch's messages together, type after type, costs less than one by
         one between the callbacks, where every serialization runs with cold caches."""
-        self._topics.append(topic)
-        self._times.append(time.time_ns())
-        self._sequences.append(sequence & 0xFFFFFFFF)
-        self._data.append(data)
+        self._kept.append((topic, time.time_ns(), sequence & 0xFFFFFFFF, data))
 
     def _on_request(self, msg: Any) -> None:
         recorder = str(msg.recorder)
@@ -208,7 +205,7 @@ class Tap:
     def after_round(self) -> None:
         """The end of an executor round: send what was kept if :data:`PERIOD` has passed since
         the last batch (module docstring)."""
-        if self._data and time.monotonic() - self._flushed >= PERIOD:
+        if self._kept and time.monotonic() - self._flushed >= PERIOD:
             self.flush()
 
     def flush(self) -> None:
@@ -224,33 +221,31 @@ class Tap:
         self.announce()
         self._update_wanted()
         matched = self._pub.get_subscription_count() > 0
-        if not matched and (not self.wanted or len(self._data) > MAX_UNSENT):
-            self._clear()
-        if not self._data or not matched:
+        if not matched and (not self.wanted or len(self._kept) > MAX_UNSENT):
+            self._kept = []
+        if not self._kept or not matched:
             if not self.wanted and not self._changed and self._timer is not None:
                 self._timer.cancel()  # idle: nothing to send until a request or an endpoint
             return
+        topics, times, sequences, kept = zip(*self._kept, strict=True)
+        self._kept = []
+        data = [d if isinstance(d, bytes) else serialize(d) for d in kept]
         msg = self._batch_type()
         self._seq += 1
         msg.source = self.source
         msg.seq = self._seq
-        msg.topics = self._topics
-        msg.log_times = self._times
-        msg.sequences = self._sequences
-        data = [d if isinstance(d, bytes) else serialize(d) for d in self._data]
-        msg.sizes = [len(d) for d in data]
-        msg.data = b"".join(data)
-        self._clear()
+        msg.topics = list(topics)
+        msg.log_times = array("q", times)
+        msg.sequences = array("I", sequences)
+        msg.sizes = array("I", map(len, data))
+        msg.data = array("B", b"".join(data))
         self._pub.publish(msg)
-
-    def _clear(self) -> None:
-        self._topics, self._times, self._sequences, self._data = [], [], [], []
 
     def close(self) -> None:
         """The last batch (the process's nodes are being destroyed), and up to
         :data:`CLOSE_WAIT` for the recorders to acknowledge it: a batch still unread when its
         writer's process ends was seen lost (the last 9 of 300 messages in test_tap)."""
-        if self._node is not None and self._data and self._node.context.ok():
+        if self._node is not None and self._kept and self._node.context.ok():
             pub = self._pub
             self.flush()
             if pub is not None:
