@@ -12,6 +12,10 @@ and 3 only, part 2 from a recording made before).
    the CPU time of every process of the match; and per recorded message, split into the
    recorder's start (before the match), its main thread and its other (DDS) threads during the
    match (``/proc/<pid>/task``), and what it takes after SIGINT (last round, closing the file).
+   The taps' part, which runs in the match's own processes (:mod:`omni_runtime.tap`:
+   serializing what they keep and sending the batches), is read from what the file says it
+   cost (``mcap_io.COST_METADATA_NAME``, the taps' own count of their spinning threads' CPU
+   time), and recorder and taps are given together.
 2. A file the size of a 10-minute match: the game's recorded messages, topic by topic, repeated
    with shifted times to ``--minutes`` minutes of game at the recorded rates per sim second
    (the sim span is the recorded ``/clock``'s), written by
@@ -147,6 +151,14 @@ def record(rec: Path, args: argparse.Namespace) -> None:
     print(f"recording cost: {100 * r['recorder_cpu_s'] / r['wall_s']:.2f} % of the match "
           f"wall time (target < 5 %), {100 * r['recorder_cpu_s'] / r['match_cpu_s']:.2f} % "
           "of the match's CPU time")
+    cost = info.metadata.get(mcap_io.COST_METADATA_NAME, {})
+    taps = float(cost.get("taps_cpu_s", "nan"))
+    whole = r["recorder_cpu_s"] + taps
+    print(f"the taps (the file's {mcap_io.COST_METADATA_NAME} metadata: their flushes in the "
+          f"spinning threads of {cost.get('tap_sources', '?')} processes of the match): "
+          f"{taps:.2f} CPU s, {1e6 * taps / n:.1f} us per message; recorder and taps together "
+          f"{100 * whole / r['wall_s']:.2f} % of the match wall time, "
+          f"{100 * whole / (r['match_cpu_s'] + r['recorder_cpu_s']):.2f} % of all CPU time")
 
 
 def paired(args: argparse.Namespace) -> None:

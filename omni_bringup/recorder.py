@@ -46,6 +46,7 @@ import importlib
 import json
 import os
 import re
+import resource
 import socket
 import subprocess
 import sys
@@ -211,6 +212,7 @@ class RecorderNode(OmniNode):
         except ValueError as err:
             raise ParameterError(f"{fqn}: parameter 'metadata_json': {err}; allowed: a JSON "
                                  "object") from None
+        self._started = time.monotonic()
         self._wanted = set(p["topics"])
         self.spin_period = p["batch_period"]  # read by omni_runtime.process.run_nodes
         try:
@@ -339,8 +341,23 @@ class RecorderNode(OmniNode):
         if self._taps is not None:
             out.update({"topics from taps": str(len(self._taps.topics)),
                         "messages from taps": str(self._taps.messages),
-                        "refused batches": str(self._taps.refused)})
+                        "refused batches": str(self._taps.refused),
+                        "taps CPU s": f"{sum(self._taps.cpu_ns.values()) / 1e9:.3f}"})
         return out
+
+    def cost(self) -> dict[str, str]:
+        """What the recording cost so far: the CPU time of the recorder's process (all its
+        threads, user and system, from its start), the taps' in the processes it took batches
+        from (:attr:`omni_runtime.tap.Tap.cpu_ns`, their spinning threads), and the recorder's
+        wall time; s. Written into the file as it closes (``mcap_io.COST_METADATA_NAME``), so
+        a recording says what it cost its match."""
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        taps = self._taps.cpu_ns if self._taps is not None else {}
+        return {"recorder_process_cpu_s": f"{ru.ru_utime + ru.ru_stime:.3f}",
+                "taps_cpu_s": f"{sum(taps.values()) / 1e9:.3f}",
+                "tap_sources": str(len(taps)),
+                "taps": json.dumps({k: round(v / 1e9, 4) for k, v in sorted(taps.items())}),
+                "wall_s": f"{time.monotonic() - self._started:.3f}"}
 
     def close(self) -> None:
         """Finish the file: last chunk, summary, footer."""
@@ -348,6 +365,7 @@ class RecorderNode(OmniNode):
             self._taps.release()
         if not self.writer.closed:
             try:
+                self.writer.add_metadata(mcap_io.COST_METADATA_NAME, self.cost())
                 self.writer.close()
             except (OSError, ValueError) as err:
                 self.get_logger().error(f"finishing {self.writer.path} failed: {err}")
@@ -381,6 +399,7 @@ class _Taps:
         self.first_seen: dict[str, float] = {}  # topics waiting for their publishers' taps
         self.messages = 0
         self.refused = 0
+        self.cpu_ns: dict[str, int] = {}  # source -> its tap's CPU so far (its last batch's)
         self._recheck_at = 0
         self._request_type = TapRequest
         self.requested: tuple[str, ...] = ()
@@ -497,6 +516,7 @@ class _Taps:
                 f"times, {len(msg.sequences)} sequences, {len(sizes)} sizes, "
                 f"{len(msg.data)} bytes for {sum(sizes)}: refused", throttle_duration_sec=2.0)
             return
+        self.cpu_ns[source] = int(msg.cpu_ns)
         writer = self.node.writer
         if writer.closed:
             return

@@ -104,6 +104,13 @@ def format_info(info: mcap_io.Info) -> str:
     if prov:
         lines.append(f"Provenance:        git {prov.get('git_revision', '?')}, seed "
                      f"{prov.get('seed') or '-'}, started {prov.get('started_utc', '?')}")
+    cost = info.metadata.get(mcap_io.COST_METADATA_NAME, {})
+    if cost:
+        got = {k: cost.get(k, "?") for k in ("recorder_process_cpu_s", "taps_cpu_s",
+                                             "tap_sources", "wall_s")}
+        lines.append("Recording cost:    recorder process {recorder_process_cpu_s} CPU s, taps "
+                     "{taps_cpu_s} CPU s in {tap_sources} processes, over {wall_s} s of wall "
+                     "time".format(**got))
     width = max((len(t.topic) for t in info.topics), default=0)
     tw = max((len(t.type) for t in info.topics), default=0)
     lines.append(f"Topic information: {len(info.topics)} topics")

@@ -469,8 +469,9 @@ def writer(msg_type: Any) -> Callable[[Any], bytes] | None:
     / 7.5. The fixed float64 arrays (covariances, voltages) go in as their numpy bytes and the
     strings after a header's stamp as bytes built once per set of names (:func:`_texts`): with
     both packed value by value, as before, the same run gave MotorVoltages 2.3, Odometry 5.7,
-    PoseWithCovarianceStamped 3.7 us. A value these writers cannot pack (an integer out of its field's range, a fixed array
-    of another length) goes to rclpy, whose conversion says what is wrong with it."""
+    PoseWithCovarianceStamped 3.7 us. A value these writers cannot pack (an integer out of its
+    field's range, a fixed array of another length or shape) goes to rclpy, whose conversion
+    says what is wrong with it."""
     write = _WRITERS.get(msg_type.__module__)
     if write is None:
         return None

@@ -110,6 +110,9 @@ class Tap:
         # itself (serialized at the flush)
         self._kept: list[tuple[str, int, int, Any]] = []
         self._seq = 0
+        #: CPU ns of the spinning thread in the flushes so far (sent in every batch: what the
+        #: tap costs its process, which the recorder writes into the file at its close)
+        self.cpu_ns = 0
         self._flushed = 0.0  # time.monotonic() of the last flush
         self._node: Node | None = None
         self._pub: Any = None
@@ -217,6 +220,13 @@ class Tap:
         one asked for it any longer."""
         if self._pub is None:
             return
+        start = time.thread_time_ns()
+        try:
+            self._flush()
+        finally:
+            self.cpu_ns += time.thread_time_ns() - start
+
+    def _flush(self) -> None:
         self._flushed = time.monotonic()
         self.announce()
         self._update_wanted()
@@ -234,6 +244,7 @@ class Tap:
         self._seq += 1
         msg.source = self.source
         msg.seq = self._seq
+        msg.cpu_ns = self.cpu_ns  # the flushes before this one (this one's in the next batch)
         msg.topics = list(topics)
         msg.log_times = array("q", times)
         msg.sequences = array("I", sequences)

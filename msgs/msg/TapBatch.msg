@@ -6,6 +6,10 @@
 string source
 # Counts this source's batches from 1 [-].
 uint32 seq
+# CPU time the process's spinning thread has spent in its tap so far: its flushes, which
+# serialize what was kept and send the batches (the append of each message as it is published is
+# not counted, nor what Fast DDS's own threads do) [ns].
+uint64 cpu_ns
 # On /_tap/endpoints (latched; no messages then): every publisher of the process a recorder may
 # ask to tap, "<topic> <node>" (node: fully qualified name), one entry per publisher; the full
 # list, sent whenever it changes.

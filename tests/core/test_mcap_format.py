@@ -323,9 +323,15 @@ def test_omni_replay_info_on_cut_files_exits_cleanly(tmp_path: Path) -> None:
     writer.channel("/t", "std_msgs/msg/String", mcap_io.qos_yaml(
         [{"history": "unknown", "depth": 0, "reliability": "reliable",
           "durability": "volatile"}]))
+    writer.add_metadata(mcap_io.COST_METADATA_NAME, {
+        "recorder_process_cpu_s": "1.250", "taps_cpu_s": "0.500", "tap_sources": "3",
+        "taps": "{}", "wall_s": "20.000"})
     writer.close()
     listed = info(offered)
     assert listed.stdout.rstrip().endswith("QoS: reliable, volatile"), listed.stdout
+    assert ("Recording cost:    recorder process 1.250 CPU s, taps 0.500 CPU s in 3 "
+            "processes, over 20.000 s of wall time") in listed.stdout
+    assert "Recording cost" not in whole.stdout  # a file without it says nothing
     for where in ("header", "middle chunk", "footer"):
         cut = tmp_path / f"cut_{where.replace(' ', '_')}.mcap"
         cut.write_bytes(data[:points[where]])

@@ -98,6 +98,14 @@ def test_the_recorder_takes_a_process_s_topics_from_its_tap(ros: RosHarness,
     assert len(spans) >= 15, f"{len(spans)} batches for 3 s of counting"
     assert statistics.median(spans) < 0.5 * tap.IDLE_PERIOD, spans  # a starved round aside
     assert data["wanted"] == ["/tap/count", "/tap/echo"]
+    # every batch says what the tap has cost its process so far; the file, what it all cost
+    cpu = [b.cpu_ns for b in batches.messages if b.source != "forged/1"]
+    assert cpu[-1] > 0 and all(a <= b for a, b in itertools.pairwise(cpu)), cpu
+    cost = mcap_io.read_info(path).metadata[mcap_io.COST_METADATA_NAME]
+    assert float(cost["taps_cpu_s"]) >= cpu[-1] * 1e-9 - 1e-3 > 0.0  # its last batch's
+    assert cost["tap_sources"] == "1"  # the forged batch was refused: no source
+    assert float(cost["recorder_process_cpu_s"]) > 0.0 and float(cost["wall_s"]) > 3.0
+    assert float(values["taps CPU s"]) > 0.0
     assert values["topics from taps"] == "2"
     assert int(values["refused batches"]) >= 1
     for topic in ("/tap/count", "/tap/echo"):
