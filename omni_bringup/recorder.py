@@ -258,6 +258,8 @@ class RecorderNode(OmniNode):
         if self.writer.closed:
             return
         taps = self._taps
+        if taps is not None:
+            taps.new_look()
         for topic, types in self.get_topic_names_and_types():
             if topic in self.recorded or topic.startswith(_OWN) or not self.wants(topic):
                 continue
@@ -377,6 +379,8 @@ class RecorderNode(OmniNode):
 
 RECHECKED = 16
 """Tapped topics whose publishers one discovery round looks at (in turn)."""
+_SOON = 0.05
+"""Wall seconds from a tap's new endpoints to the look at the graph they call for."""
 
 
 class _Taps:
@@ -409,14 +413,32 @@ class _Taps:
                                  event_callbacks=quiet)
         node.create_subscription(TapBatch, tap.ENDPOINTS_TOPIC, self.on_endpoints,
                                  qos.ANNOUNCEMENTS, event_callbacks=quiet)
-        node.create_timer(1.0, self.send_request, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        node.create_timer(1.0, self.send_request, clock=steady)
+        #: the processes with a tap (participants), looked up once per look at the graph
+        self._participants: set[str] | None = None
+        # a look at the graph soon after new endpoints: one for all the announcements of a
+        # round (a match's start brings some hundred, and a look at every one walked the graph
+        # for every undecided topic each time: most of the recorder's CPU in a match)
+        self._soon = node.create_timer(_SOON, self._look_soon, clock=steady)
+        self._soon.cancel()
+
+    def new_look(self) -> None:
+        """The graph may have changed since the last look (:meth:`RecorderNode.discover`)."""
+        self._participants = None
+
+    def _look_soon(self) -> None:
+        self._soon.cancel()
+        self.node.discover()
 
     def _verdict(self, topic: str, infos: Sequence[Any]) -> bool | None:
         """True: the taps serve every publisher of ``topic``; False: a publisher is of a process
         without a tap (the graph shows none there), or of a made node its tap does not serve;
         None: its process's tap has not been heard yet, or its node is still being made."""
-        taps = {tap.participant_of(i)
-                for i in self.node.get_publishers_info_by_topic(tap.ENDPOINTS_TOPIC)}
+        if self._participants is None:  # once per look at the graph, not per topic
+            self._participants = {tap.participant_of(i) for i in
+                                  self.node.get_publishers_info_by_topic(tap.ENDPOINTS_TOPIC)}
+        taps = self._participants
         need: Counter[tuple[str, str]] = Counter(
             (tap.participant_of(i), f"{i.node_namespace.rstrip('/')}/{i.node_name}")
             for i in infos)
@@ -501,8 +523,8 @@ class _Taps:
         participant = str(msg.source).rpartition("/")[2]
         self.sources[participant] = (Counter(str(e) for e in msg.endpoints),
                                      {str(n) for n in msg.nodes}, {str(n) for n in msg.pending})
-        if self.first_seen:
-            self.node.discover()  # topics waiting for these endpoints
+        if self.first_seen and self._soon.is_canceled():
+            self._soon.reset()  # topics waiting for these endpoints
 
     def on_batch(self, msg: Any) -> None:
         """The messages of one batch on tapped topics into the file."""
