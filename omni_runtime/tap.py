@@ -67,8 +67,11 @@ PREFIX = "/_tap/"
 BATCH_TOPIC = PREFIX + "batch"
 ENDPOINTS_TOPIC = PREFIX + "endpoints"
 REQUEST_TOPIC = PREFIX + "request"
-PERIOD = 0.1
-"""Wall seconds between two batches of a busy process (at the end of its rounds)."""
+PERIOD = 0.25
+"""Wall seconds between two batches of a busy process (at the end of its rounds). With 0.1, a
+recorded 20 s per-robot match (bench_recording, same hour) cost the taps 1.00 CPU s and the
+recorder's DDS threads 0.73, against 0.66 and 0.59 with this: a batch has a cost of its own,
+whatever it holds."""
 IDLE_PERIOD = 1.0
 """Wall seconds of the tap's timer, which sends what the rounds did not."""
 CLOSE_WAIT = 2.0
@@ -80,7 +83,7 @@ MAX_UNSENT = 20_000
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
-"""The batches: 20 s of them wait for a recorder that falls behind."""
+"""The batches: 50 s of them wait for a recorder that falls behind."""
 # the endpoints and the requests are latched (qos.LATCHED; their readers qos.ANNOUNCEMENTS)
 
 _taps: PerContext[Tap] = PerContext(lambda: Tap())

@@ -95,7 +95,7 @@ def test_the_recorder_takes_a_process_s_topics_from_its_tap(ros: RosHarness,
     # end of one (the tap's own timer would send one every tap.IDLE_PERIOD)
     spans = [(b.log_times[-1] - b.log_times[0]) * 1e-9 for b in batches.messages
              if "/tap/count" in b.topics]
-    assert len(spans) >= 15, f"{len(spans)} batches for 3 s of counting"
+    assert len(spans) >= 0.75 * 3.0 / tap.PERIOD, f"{len(spans)} batches for 3 s of counting"
     assert statistics.median(spans) < 0.5 * tap.IDLE_PERIOD, spans  # a starved round aside
     assert data["wanted"] == ["/tap/count", "/tap/echo"]
     # every batch says what the tap has cost its process so far; the file, what it all cost
