@@ -67,7 +67,8 @@ from rclpy.qos import (
 )
 
 from omni_bringup import mcap_io
-from omni_runtime import matching, qos, tap
+from omni_runtime import intra, matching, qos, tap
+from omni_runtime.cdr import serialize
 from omni_runtime.node import OmniNode
 from omni_runtime.params import Param, ParameterError
 from omni_runtime.process import NodeSpec
@@ -347,6 +348,22 @@ class RecorderNode(OmniNode):
                         "taps CPU s": f"{sum(self._taps.cpu_ns.values()) / 1e9:.3f}"})
         return out
 
+    def publish_diagnostics(self) -> None:
+        """Its status as every node's; while ``/diagnostics`` comes from the taps, the
+        recorder writes its own status into the file itself (:data:`SELF_WRITTEN`)."""
+        entry = self._taps.topics.get(DIAGNOSTICS) if self._taps is not None else None
+        if entry is None or self.writer.closed:
+            super().publish_diagnostics()
+            return
+        msg = self.diagnostics_message()
+        if intra.has_readers(self._diag_pub):
+            self._diag_pub.publish(msg)
+        try:
+            self.writer.write(entry[0], serialize(msg), time.time_ns())
+        except (OSError, ValueError) as err:
+            self.write_errors += 1
+            self.get_logger().error(f"write failed: {err!r}", throttle_duration_sec=2.0)
+
     def cost(self) -> dict[str, str]:
         """What the recording cost so far: the CPU time of the recorder's process (all its
         threads, user and system, from its start), the taps' in the processes it took batches
@@ -377,6 +394,12 @@ class RecorderNode(OmniNode):
         super().destroy_node()
 
 
+DIAGNOSTICS = "/diagnostics"
+SELF_WRITTEN = frozenset({DIAGNOSTICS})
+"""Topics the recorder publishes on and writes its own messages of into the file (its process
+has no tap): its publisher does not keep them from the taps. Every node reports on
+``/diagnostics`` once a second, some fifty messages a second in a match; subscribed to for the
+recorder's one publisher, each went through DDS to it."""
 RECHECKED = 16
 """Tapped topics whose publishers one discovery round looks at (in turn)."""
 _SOON = 0.05
@@ -391,7 +414,8 @@ class _Taps:
         from omni_msgs.msg import TapBatch, TapRequest
 
         self.node = node
-        self.id = f"{socket.gethostname()}/{os.getpid()}{node.get_fully_qualified_name()}"
+        self.fqn = node.get_fully_qualified_name()
+        self.id = f"{socket.gethostname()}/{os.getpid()}{self.fqn}"
         self.wait = float(node.params["tap_wait"])
         #: tapped topic -> (channel id, type, offered QoS, publishers when last checked)
         self.topics: dict[str, tuple[int, str, Sequence[Mapping[str, Any]], int]] = {}
@@ -444,6 +468,8 @@ class _Taps:
             for i in infos)
         verdict: bool | None = True
         for (participant, node), n in need.items():
+            if node == self.fqn and topic in SELF_WRITTEN:
+                continue  # the recorder's own (in its process: the graph's name is unique)
             if participant not in taps:
                 return False
             said = self.sources.get(participant)

@@ -185,8 +185,12 @@ class OmniNode(Node):
         built only if someone reads it: a subscription, or a recorder through the tap (in an
         unrecorded match nobody does, and each robot process's six nodes built theirs for
         nothing)."""
-        if not intra.has_readers(self._diag_pub):
-            return
+        if intra.has_readers(self._diag_pub):
+            self._diag_pub.publish(self.diagnostics_message())
+
+    def diagnostics_message(self) -> DiagnosticArray:
+        """This node's ``/diagnostics`` message: its rejections and :meth:`diagnostic_values`,
+        stamped now."""
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if self.rejections else DiagnosticStatus.OK,
             name=self.get_fully_qualified_name(),
@@ -198,4 +202,4 @@ class OmniNode(Node):
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(msg)
+        return msg

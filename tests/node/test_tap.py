@@ -32,7 +32,8 @@ TOPICS = ["/tap/count", "/tap/echo", "/tap/latched"]
 
 def _recorder(ros: RosHarness, path: Path, **params: Any) -> tuple[subprocess.Popen[bytes], Any]:
     log = open(path.with_suffix(".log"), "wb")  # noqa: SIM115 (the process owns it)
-    proc = subprocess.Popen(recorder_command(path, topics=TOPICS, **params), env=ros.env(),
+    params.setdefault("topics", TOPICS)
+    proc = subprocess.Popen(recorder_command(path, **params), env=ros.env(),
                             cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
     diag = ros.subscribe(DiagnosticArray, "/diagnostics", qos.STATE)
     diag.wait(lambda m: any(s.name == "/recorder" for s in m.status), timeout=60.0,
@@ -149,3 +150,29 @@ def test_a_publisher_no_tap_serves_moves_the_topic_to_a_subscription(
     mine = [v for v in got if v <= 300]
     assert len(mine) == len(set(mine)), "a message recorded twice"
     assert mine == sorted(mine) and mine[-1] == 300
+
+
+def test_diagnostics_come_from_the_taps_and_the_recorder_writes_its_own(
+        ros: RosHarness, tmp_path: Path) -> None:
+    """Every node reports on /diagnostics; the recorder, whose process has no tap, is one of
+    its publishers, and still the topic is taken from the taps: the recorder writes its own
+    status into the file itself, so it subscribes to none of it."""
+    path = tmp_path / "diagnostics.mcap"
+    recorder, diag = _recorder(ros, path, topics=[*TOPICS, "/diagnostics"])
+    report = ros.subscribe(String, "/tap/report", qos.LATCHED)
+    source = subprocess.Popen([sys.executable, str(SOURCE)], env=ros.env())
+    try:
+        report.wait(lambda m: True, what="the echo's report", timeout=60.0)
+        assert ros.io.count_subscribers("/diagnostics") == 1  # this test's, not the recorder's
+        ros.spin_for(1.5)  # a diagnostics round of the recorder after the source's tapping
+        values = _recorder_values(diag)
+        assert _stop(source) == 0
+    finally:
+        _end(source)
+        assert _stop(recorder) == 0
+    assert values["topics from taps"] == "3"
+    names = [s.name for m in _values(path, "/diagnostics")
+             for s in deserialize_message(m.data, DiagnosticArray).status]
+    assert {"/source", "/echo", "/recorder"} <= set(names), set(names)
+    # the recorder's own status goes on reaching the readers it has
+    assert any(s.name == "/recorder" for m in diag.messages for s in m.status)
