@@ -185,7 +185,10 @@ def paired(args: argparse.Namespace) -> None:
         ca, cb = a["cpu_seconds_per_sim_second"], b["cpu_seconds_per_sim_second"]
         print(f"recorded: {ca:.3f} CPU s per sim s, {a['sim_seconds'] / a['wall_seconds']:.2f}x; "
               f"not recorded: {cb:.3f}, {b['sim_seconds'] / b['wall_seconds']:.2f}x; "
-              f"recording costs {100 * (ca - cb) / cb:+.1f} % of the match's CPU")
+              f"recording costs {100 * (ca - cb) / cb:+.1f} % of the match's CPU, "
+              f"{100 * (a['wall_seconds'] / b['wall_seconds'] - 1):+.1f} % of its wall time "
+              f"({100 * (b['real_time_factor'] / a['real_time_factor'] - 1):+.1f} % of the time "
+              "played, start and end left out)")
 
 
 def main() -> int:
