@@ -11,6 +11,9 @@ What a recording holds:
 * per topic a Channel with encoding ``cdr`` and the metadata ``offered_qos_profiles``: the YAML
   list rosbag2 (Jazzy) writes, one entry per publisher seen when the topic was subscribed;
 * a Metadata record ``omni_soccer``: git revision, seed, parameters, whatever the caller adds;
+  and, written by the recorder as it closes the file, ``omni_soccer_cost``: the CPU time of the
+  recorder's process and of the taps that fed it, and its wall time (``omni-replay info``'s
+  "Recording cost");
 * Chunks (zstd, lz4 or uncompressed) with their message indexes, flushed to the operating system
   as each one completes, so that after a SIGKILL every complete chunk stays readable; a finished
   file ends with the summary (statistics, chunk and metadata indexes) and the footer.

@@ -24,6 +24,12 @@ one process, rounds of 65 messages cost ~2.4 us per message more than rounds of 
 against 200 ms of a match); the log times are the DDS reception times, so they do not change,
 and a topic's queue (``queue_depth``) holds 5000 Hz of it between two rounds.
 
+The recorder's own process has no tap (a tap of it would feed itself), so its publishers keep
+their topics from the taps: ``/parameter_events`` (rare) and ``/rosout`` (rcl's, never a tap's)
+are subscribed to. The busy one, ``/diagnostics``, comes from the taps all the same: the
+recorder writes its own status into the file itself (:data:`SELF_WRITTEN`). As it closes the
+file it adds what the recording cost (:meth:`RecorderNode.cost`).
+
 A tapped topic that gets a publisher no tap serves goes over to a subscription: the batches'
 messages of it published before that moment are still written, none after, so nothing is
 recorded twice (what that publisher sent before the subscription matched is lost, as for any
