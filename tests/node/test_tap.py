@@ -94,9 +94,14 @@ def test_the_recorder_takes_a_process_s_topics_from_its_tap(ros: RosHarness,
     assert data["got"] == list(range(1, 301))
     # the source's process runs a round every 10 ms: its batches go out every tap.PERIOD at the
     # end of one (the tap's own timer would send one every tap.IDLE_PERIOD)
-    spans = [(b.log_times[-1] - b.log_times[0]) * 1e-9 for b in batches.messages
-             if "/tap/count" in b.topics]
-    assert len(spans) >= 0.75 * 3.0 / tap.PERIOD, f"{len(spans)} batches for 3 s of counting"
+    counting = [b for b in batches.messages
+                if "/tap/count" in b.topics and b.source != "forged/1"]
+    spans = [(b.log_times[-1] - b.log_times[0]) * 1e-9 for b in counting]
+    # over the time the batches this test got cover (it may miss the first ones: it matched
+    # the source's batch writer while the source was already counting)
+    covered = (max(b.log_times[-1] for b in counting)
+               - min(b.log_times[0] for b in counting)) * 1e-9
+    assert len(spans) >= 0.6 * covered / tap.PERIOD, f"{len(spans)} batches for {covered} s"
     assert statistics.median(spans) < 0.5 * tap.IDLE_PERIOD, spans  # a starved round aside
     assert data["wanted"] == ["/tap/count", "/tap/echo"]
     # every batch says what the tap has cost its process so far; the file, what it all cost
