@@ -117,6 +117,7 @@ class Tap:
         #: tap costs its process, which the recorder writes into the file at its close)
         self.cpu_ns = 0
         self._flushed = 0.0  # time.monotonic() of the last flush
+        self._sent = False  # a batch went out (its process waits for it as it stops)
         self._node: Node | None = None
         self._pub: Any = None
         self._timer: Any = None
@@ -254,15 +255,19 @@ class Tap:
         msg.sizes = array("I", map(len, data))
         msg.data = array("B", b"".join(data))
         self._pub.publish(msg)
+        self._sent = True
 
     def close(self) -> None:
         """The last batch (the process's nodes are being destroyed), and up to
-        :data:`CLOSE_WAIT` for the recorders to acknowledge it: a batch still unread when its
-        writer's process ends was seen lost (the last 9 of 300 messages in test_tap)."""
-        if self._node is not None and self._kept and self._node.context.ok():
+        :data:`CLOSE_WAIT` for the recorders to acknowledge what was sent: a batch still unread
+        when its writer's process ends was seen lost (the last 9 of 300 messages in test_tap;
+        and, with nothing left to send at the stop, the last 24, sent by the round just
+        before it, when only a last batch was waited for)."""
+        if self._node is not None and self._node.context.ok():
             pub = self._pub
-            self.flush()
-            if pub is not None:
+            if self._kept:
+                self.flush()
+            if pub is not None and self._sent:
                 pub.wait_for_all_acked(Duration(seconds=CLOSE_WAIT))
         self._pub = None
         self._node = None

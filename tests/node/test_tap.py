@@ -181,3 +181,23 @@ def test_diagnostics_come_from_the_taps_and_the_recorder_writes_its_own(
     assert {"/source", "/echo", "/recorder"} <= set(names), set(names)
     # the recorder's own status goes on reaching the readers it has
     assert any(s.name == "/recorder" for m in diag.messages for s in m.status)
+
+
+def test_a_process_that_stops_right_after_a_batch_waits_until_the_recorder_has_it(
+        ros: RosHarness, tmp_path: Path) -> None:
+    """A stop with nothing left to send, just after a round sent a batch: the process still
+    waits for the recorder to acknowledge it before it ends, so the file has every message."""
+    path = tmp_path / "stopped.mcap"
+    recorder, _ = _recorder(ros, path, topics=[*TOPICS, "/tap/last"])
+    source = subprocess.Popen([sys.executable, str(SOURCE), "--stop-after-batch"],
+                              env=ros.env())
+    try:
+        assert source.wait(timeout=60) == 0
+        ros.spin_for(1.0)  # a round or more of the recorder
+    finally:
+        _end(source)
+        assert _stop(recorder) == 0
+    for topic in ("/tap/count", "/tap/echo"):
+        got = [deserialize_message(m.data, UInt32).data for m in _values(path, topic)]
+        assert got == list(range(1, 301)), (topic, len(got), got[-3:])
+    assert [deserialize_message(m.data, UInt32).data for m in _values(path, "/tap/last")] == [300]
