@@ -118,7 +118,7 @@ class _Writer:
         return self.add(layout.pack(*values))
 
     def header(self, header: Any) -> _Writer:
-        return self.pack(_STAMP, header.stamp.sec, header.stamp.nanosec).string(header.frame_id)
+        return self.add(_stamp(header)).string(header.frame_id)
 
     def world_object(self, o: Any) -> _Writer:
         p, v, t = o.position, o.velocity, o.last_seen
@@ -369,13 +369,14 @@ def _texts(*texts: str) -> bytes:
 
 def _doubles(values: Any, n: int) -> bytes:
     """A fixed array of ``n`` float64 (rosidl keeps it as a numpy array) as its bytes: one copy,
-    where packing built ``n`` Python floats (Odometry 6.1 -> 3.8 us, this machine, warm)."""
+    where packing built ``n`` Python floats (the figures: :func:`writer`)."""
     if type(values) is np.ndarray and values.dtype == _F8 and values.shape == (n,):
         return values.tobytes()
     return struct.pack(f"<{n}d", *values)  # anything else: struct.error unless n numbers
 
 
 def _stamp(header: Any) -> bytes:
+    """A header's stamp, the first 8 bytes of a message that starts with one."""
     return _STAMP.pack(header.stamp.sec, header.stamp.nanosec)
 
 

@@ -183,10 +183,11 @@ def test_diagnostics_come_from_the_taps_and_the_recorder_writes_its_own(
     assert any(s.name == "/recorder" for m in diag.messages for s in m.status)
 
 
-def test_a_process_that_stops_right_after_a_batch_waits_until_the_recorder_has_it(
+def test_a_process_that_stops_right_after_a_batch_loses_nothing(
         ros: RosHarness, tmp_path: Path) -> None:
-    """A stop with nothing left to send, just after a round sent a batch: the process still
-    waits for the recorder to acknowledge it before it ends, so the file has every message."""
+    """A stop with nothing left to send, just after a round sent a batch: the file has every
+    message. (Tap.close waits for the recorder's acknowledgement of what was sent; on this
+    machine the test passed without that wait too, so it checks the outcome, not the wait.)"""
     path = tmp_path / "stopped.mcap"
     recorder, _ = _recorder(ros, path, topics=[*TOPICS, "/tap/last"])
     source = subprocess.Popen([sys.executable, str(SOURCE), "--stop-after-batch"],
