@@ -28,6 +28,24 @@ and 3 only, part 2 from a recording made before).
    (:func:`paired`): the cost of recording as the whole match sees it, the taps' serializing in
    the stack's processes (:mod:`omni_runtime.tap`) included, which part 1 does not count.
 
+4. With ``--interleaved N`` (alone: parts 1 to 3 are not run): one recorded per-robot game whose
+   recorder is paused and resumed through its services (``~/pause``, ``~/resume``) every
+   ``--window`` sim seconds after ``--warmup``, in N blocks of four windows recorded / not / not /
+   recorded (a drift of the host's speed within a block cancels). Each window's figures are taken
+   after its first ``--settle`` sim seconds (the switch has reached the taps by then): wall
+   seconds and CPU seconds of the match's processes per sim second (bench_match's sampler; the
+   runner's own process is left out, it runs the probe below). The recording's cost is, per
+   block, the recorded windows' wall (and CPU) per sim second over the others', minus one;
+   printed per block, and as the mean with its 95 % confidence interval. The host's speed
+   swings by tens of percent within seconds, so a thread of this process reads it four times a
+   second (:func:`bench.machine.probe_ms`, about 2 % of a core, in both kinds of window), and
+   the costs are given again with every window's figures divided by its mean probe time (one
+   run of 16 blocks: wall time +4.7 +-6.4 %, by the probe +2.7 +-4.5 %). A paused recorder
+   still runs (its discovery, its subscriptions to the few topics no tap serves, whose
+   messages it drops), so this is the cost of the writing and of the taps, a little under that
+   of the whole recorder. Paired games (part 3) differ by as much as the recording costs;
+   windows of one game share the machine's hour.
+
 Figures are printed; no assertion on any of them.
 """
 
@@ -35,6 +53,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import resource
 import shutil
@@ -47,6 +66,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+from bench.machine import reference_ms
 from omni_bringup import mcap_io
 from omni_bringup.procstat import thread_cpu_seconds
 from omni_bringup.recorder import provenance, recorder_command
@@ -191,6 +211,159 @@ def paired(args: argparse.Namespace) -> None:
               "played, start and end left out)")
 
 
+class _Pauser:
+    """Calls the recorder's ``~/pause`` and ``~/resume`` from a thread with an rclpy context of
+    its own (the match runner's loop only asks, in :meth:`ask`: a call must not hold up its
+    loop); keeps when each was asked and answered (monotonic s)."""
+
+    def __init__(self, domain_id: int, recorder: str = "/recorder") -> None:
+        import queue
+        import threading
+
+        from std_srvs.srv import Trigger
+
+        from omni_bringup.match import observer_node
+
+        self._request = Trigger.Request()
+        self._context, self._node, self._executor = observer_node(domain_id, "bench_pauser")
+        self._clients = {paused: self._node.create_client(Trigger, f"{recorder}/{name}")
+                         for paused, name in ((True, "pause"), (False, "resume"))}
+        self._queue: queue.Queue[tuple[bool, float] | None] = queue.Queue()
+        #: (paused, asked, answered or None, the service's success)
+        self.calls: list[tuple[bool, float, float | None, bool]] = []
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def ask(self, paused: bool) -> None:
+        self._queue.put((paused, time.monotonic()))
+
+    def _run(self) -> None:
+        while (item := self._queue.get()) is not None:
+            paused, asked = item
+            client = self._clients[paused]
+            answer = None
+            if client.wait_for_service(timeout_sec=10.0):
+                future = client.call_async(self._request)
+                self._executor.spin_until_future_complete(future, timeout_sec=10.0)
+                answer = future.result() if future.done() else None
+            self.calls.append((paused, asked, time.monotonic() if answer else None,
+                               bool(answer and answer.success)))
+
+    def close(self) -> None:
+        self._queue.put(None)
+        self._thread.join(timeout=30.0)
+        self._executor.shutdown(timeout_sec=1.0)
+        self._node.destroy_node()
+        self._context.try_shutdown()
+
+
+def _mean_ci(values: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % confidence interval (Student's t)."""
+    import statistics
+
+    from scipy import stats
+
+    mean = statistics.fmean(values)
+    if len(values) < 2:
+        return mean, math.inf
+    half = stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values))
+    return mean, half
+
+
+def interleaved(args: argparse.Namespace) -> None:
+    """Part 4 (``--interleaved N``, module docstring)."""
+    import threading
+
+    from bench.bench_match import BENCH, OBSERVER, ProcessSampler
+    from bench.machine import probe_ms
+    from omni_bringup.match import play
+
+    window, settle, warmup = args.window, args.settle, args.warmup
+    windows = 4 * args.interleaved
+    duration = warmup + windows * window
+    recorded = [k % 4 in (0, 3) for k in range(windows)]  # on, off, off, on per block
+    print(f"== one {duration:.0f} s 4v4 game recorded, its recorder paused and resumed every "
+          f"{window:g} sim s after {warmup:g} s ({args.interleaved} blocks of 4 windows) ...",
+          flush=True)
+    marks: list[tuple[float, float, float]] = []  # sim s, wall s, CPU s of the match
+    probes: list[tuple[float, float]] = []  # wall s, probe ms
+    done = threading.Event()
+
+    def probe() -> None:
+        while not done.wait(0.25):
+            probes.append((time.monotonic(), probe_ms()))
+
+    prober = threading.Thread(target=probe, daemon=True)
+    pauser = _Pauser(args.domain_id)
+    with tempfile.TemporaryDirectory() as tmp, ProcessSampler(interval=0.5) as sampler:
+        state = [True]
+
+        def on_state(t: float) -> None:
+            if marks and t <= marks[-1][0]:
+                return
+            cpu = sampler.sample()
+            marks.append((t, time.monotonic(),
+                          sum(v for k, v in cpu.items() if k not in (BENCH, OBSERVER))))
+            k = int((t - warmup) // window)
+            if 0 <= k < windows and recorded[k] != state[0]:
+                state[0] = recorded[k]
+                pauser.ask(not recorded[k])
+
+        speed = [reference_ms()]
+        prober.start()
+        try:
+            game = play("per-robot", 1, args.domain_id, duration, 30.0 * duration + 120.0,
+                        "baseline", record=str(Path(tmp) / "interleaved.mcap"),
+                        on_state=on_state)
+        finally:
+            done.set()
+            prober.join()
+            pauser.close()
+        speed.append(reference_ms())
+        info = mcap_io.read_info(Path(tmp) / "interleaved.mcap")
+    pauses = info.metadata.get(mcap_io.PAUSES_METADATA_NAME, {})
+    lags = [answered - asked for _, asked, answered, _ in pauser.calls if answered is not None]
+    failed = sum(1 for *_, ok in pauser.calls if not ok)
+    print(f"played {game['sim_seconds']:.1f} s sim in {game['wall_seconds']:.1f} s wall "
+          f"({game['real_time_factor']:.2f}x); {len(pauser.calls)} switches, {failed} failed, "
+          f"answered in {max(lags, default=math.nan):.2f} s at most; the file: "
+          f"{pauses.get('pauses', 0)} pauses, {pauses.get('paused_s', 0)} s paused, "
+          f"{info.message_count} messages")
+
+    def at(t: float) -> tuple[float, float, float]:
+        return min(marks, key=lambda m: abs(m[0] - t))
+
+    # wall s and CPU s per sim s, and the mean probe ms, window by window
+    rates: list[tuple[float, float, float]] = []
+    for k in range(windows):
+        (t0, w0, c0), (t1, w1, c1) = at(warmup + k * window + settle), at(warmup + (k + 1) * window)
+        span = max(t1 - t0, 1e-9)
+        inside = [ms for w, ms in probes if w0 <= w <= w1] or [math.nan]
+        rates.append(((w1 - w0) / span, (c1 - c0) / span, sum(inside) / len(inside)))
+    costs: dict[str, list[float]] = {"wall time": [], "CPU": [], "wall time, by the probe": [],
+                                     "CPU, by the probe": []}
+    for b in range(args.interleaved):
+        block = range(4 * b, 4 * b + 4)
+        on = [rates[k] for k in block if recorded[k]]
+        off = [rates[k] for k in block if not recorded[k]]
+        for i, label in enumerate(costs):
+            col = i % 2
+            scaled = i >= 2
+            a = sum(r[col] / (r[2] if scaled else 1.0) for r in on)
+            c = sum(r[col] / (r[2] if scaled else 1.0) for r in off)
+            costs[label].append(100.0 * (a / c - 1.0))
+        print(f"block {b + 1}: recorded {sum(r[0] for r in on) / 2:.3f} wall s and "
+              f"{sum(r[1] for r in on) / 2:.3f} CPU s per sim s (probe "
+              f"{sum(r[2] for r in on) / 2:.1f} ms), not {sum(r[0] for r in off) / 2:.3f} and "
+              f"{sum(r[1] for r in off) / 2:.3f} ({sum(r[2] for r in off) / 2:.1f} ms): "
+              + ", ".join(f"{label} {v[-1]:+.1f} %" for label, v in costs.items()))
+    for label, values in costs.items():
+        mean, half = _mean_ci(values)
+        print(f"recording costs {mean:+.1f} % of the match's {label} (95 % CI +-{half:.1f}, "
+              f"{len(values)} blocks; target: under 5 % of the wall time)")
+    print(f"machine speed (bench/machine.py): {speed[0]:.1f} ms before, {speed[1]:.1f} ms after")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--duration", type=float, default=10.0, help="game length, sim s")
@@ -200,7 +373,16 @@ def main() -> int:
     parser.add_argument("--recording", help="a game recorded before: no new game")
     parser.add_argument("--paired", type=int, default=0, metavar="N",
                         help="then N side-by-side pairs, recorded and not (part 3)")
+    parser.add_argument("--interleaved", type=int, default=0, metavar="N",
+                        help="only part 4: one game, N blocks of recorded / paused windows")
+    parser.add_argument("--window", type=float, default=6.0, help="part 4: sim s a window")
+    parser.add_argument("--settle", type=float, default=1.0,
+                        help="part 4: sim s of a window left out after its switch")
+    parser.add_argument("--warmup", type=float, default=5.0, help="part 4: sim s before")
     args = parser.parse_args()
+    if args.interleaved:
+        interleaved(args)
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         rec = Path(args.recording) if args.recording else Path(tmp) / "match.mcap"
         if not args.recording:

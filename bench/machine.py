@@ -15,19 +15,19 @@ import time
 import numpy as np
 
 
-def _workload() -> float:
+def _workload(scale: float = 1.0) -> float:
     """A small mix like the stack's: Python arithmetic and attribute access, dict and list work,
-    and small numpy calls (about 50-100 ms on the machines of ENVIRONMENT.md)."""
+    and small numpy calls (about 50-100 ms on the machines of ENVIRONMENT.md at ``scale`` 1)."""
     acc = 0.0
     table: dict[int, float] = {}
-    for i in range(240_000):
+    for i in range(round(240_000 * scale)):
         x = math.sin(i * 0.001) * 1.5 + math.hypot(i, 3.0)
         table[i & 1023] = x
         acc += x if i & 1 else -x
-    rows = [[float(j) for j in range(8)] for _ in range(8_000)]
+    rows = [[float(j) for j in range(8)] for _ in range(round(8_000 * scale))]
     acc += sum(r[3] for r in rows)
     a = np.arange(64, dtype=float)
-    for _ in range(12_000):
+    for _ in range(round(12_000 * scale)):
         acc += float(np.dot(a, a[::-1]))
     return acc
 
@@ -40,3 +40,13 @@ def reference_ms(repeats: int = 3) -> float:
         _workload()
         best = min(best, time.thread_time() - t0)
     return best * 1e3
+
+
+def probe_ms(scale: float = 0.04) -> float:
+    """The CPU time of one ``scale`` part of the workload, in ms, scaled back to the whole one
+    (2-4 ms of CPU at the default): a reading of the machine's speed taken often during a run,
+    where :func:`reference_ms` would take too long. Under load it reads higher than
+    :func:`reference_ms`: the run's own processes share the caches."""
+    t0 = time.thread_time()
+    _workload(scale)
+    return (time.thread_time() - t0) * 1e3 / scale

@@ -148,8 +148,8 @@ def _specs(plant: str, tasks: Sequence[Task], seed: int) -> list[Any]:
     return specs
 
 
-def _observer_node(domain_id: int) -> tuple[Any, Any, Any]:
-    """The runner's own rclpy context on ``domain_id``, its ``match_observer`` node and a lean
+def observer_node(domain_id: int, name: str = "match_observer") -> tuple[Any, Any, Any]:
+    """The runner's own rclpy context on ``domain_id``, its node (``name``) and a lean
     executor spinning it: (context, node, executor). No rclpy signal handlers: the runner's own
     take SIGINT and SIGTERM (main, play), before the supervisor can see a node that stopped on
     the same signal (seen: "cyan/central died")."""
@@ -163,7 +163,7 @@ def _observer_node(domain_id: int) -> tuple[Any, Any, Any]:
     context = Context()
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
-    node = Node("match_observer", context=context)
+    node = Node(name, context=context)
     executor = LeanExecutor(context=context)
     executor.add_node(node)
     return context, node, executor
@@ -180,7 +180,7 @@ def run(plant: str, grouping: str, seed: int, domain_id: int, timeout: float,
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     specs = _specs(plant, tasks, seed)
     os.environ.update(env)
-    context, observer, executor = _observer_node(domain_id)
+    context, observer, executor = observer_node(domain_id)
     truth: list[Any] = []
     done: dict[str, float] = {}
     observer.create_subscription(GroundTruth, "/sim/ground_truth", truth.append, qos.STREAM)
@@ -526,7 +526,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         from omni_bringup.foxglove import FoxgloveBridge
 
         bridge = FoxgloveBridge(foxglove)
-    context, node, executor = _observer_node(domain_id)
+    context, node, executor = observer_node(domain_id)
     executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
     seen = Observer(node, names, bridge, on_state)
     # lockstep: the pace is the CPU's, so SCHED_BATCH (launcher.Supervisor: measured there)

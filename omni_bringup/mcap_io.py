@@ -68,7 +68,8 @@ from mcap.records import (
 from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
 
 __all__ = [
-    "COMPRESSIONS", "COST_METADATA_NAME", "METADATA_NAME", "PROFILE", "Info", "McapWriter",
+    "COMPRESSIONS", "COST_METADATA_NAME", "METADATA_NAME", "PAUSES_METADATA_NAME", "PROFILE",
+    "Info", "McapWriter",
     "RecordedMessage", "RecordingError", "TopicInfo", "default_compression", "header_stamp_ns",
     "message_definition", "parse_qos_yaml", "qos_yaml", "read_info", "read_messages",
 ]
@@ -80,6 +81,9 @@ METADATA_NAME = "omni_soccer"
 COST_METADATA_NAME = "omni_soccer_cost"
 """What the recording cost, written by the recorder as it closes the file
 (:meth:`omni_bringup.recorder.RecorderNode.cost`)."""
+PAUSES_METADATA_NAME = "omni_soccer_pauses"
+"""When a recording was paused (:meth:`omni_bringup.recorder.RecorderNode.pause_record`),
+written as it closes a file that was."""
 MAGIC = b"\x89MCAP0\r\n"
 COMPRESSIONS = ("zstd", "lz4", "none")
 _SEPARATOR = "=" * 80

@@ -32,6 +32,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- recorder and omni-replay (mcap, mcap_ros2 have no rosdep key: pip) -->
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

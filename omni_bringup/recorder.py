@@ -35,6 +35,13 @@ messages of it published before that moment are still written, none after, so no
 recorded twice (what that publisher sent before the subscription matched is lost, as for any
 topic discovered late).
 
+**Pause.** The services ``~/pause`` and ``~/resume`` (``std_srvs/Trigger``, as ``ros2 bag
+record``'s) stop and restart the writing; ``start_paused`` starts it stopped. While paused the
+taps are asked for nothing (they keep and send nothing, so a paused recorder costs the match
+next to nothing), and a message whose log time falls in a pause is not written, whichever way
+it came: a batch sent after the pause holds messages kept before it, which are. The file says
+when it was paused (``mcap_io.PAUSES_METADATA_NAME``).
+
 SIGINT/SIGTERM (the process runner takes what arrived, then destroys the node) write the
 summary and the footer; the launcher stops the recorder's process after the others, so their
 taps' last batches are in the file. A chunk
@@ -71,6 +78,7 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from std_srvs.srv import Trigger
 
 from omni_bringup import mcap_io
 from omni_runtime import intra, matching, qos, tap
@@ -197,6 +205,8 @@ class RecorderNode(OmniNode):
               "(0: a round per wake-up, which costs a wait set per message); log times are "
               "DDS reception times, so a later take changes none", min=0.0, max=1.0,
               read_only=True),
+        Param("start_paused", False, "start paused: nothing is written until ~/resume",
+              read_only=True),
     )
 
     def __init__(self, name: str = "recorder", **kw: Any) -> None:
@@ -220,6 +230,7 @@ class RecorderNode(OmniNode):
             raise ParameterError(f"{fqn}: parameter 'metadata_json': {err}; allowed: a JSON "
                                  "object") from None
         self._started = time.monotonic()
+        self._started_ns = time.time_ns()
         self._wanted = set(p["topics"])
         self.spin_period = p["batch_period"]  # read by omni_runtime.process.run_nodes
         try:
@@ -231,6 +242,12 @@ class RecorderNode(OmniNode):
         self.writer.add_metadata(mcap_io.METADATA_NAME, self._provenance(extra))
         self.recorded: dict[str, int] = {}  # topic -> channel id
         self.write_errors = 0
+        #: the pauses: [start, end] wall-clock (system) ns, end None while paused
+        self.pauses: list[list[int | None]] = []
+        if p["start_paused"]:
+            self.pauses.append([0, None])  # from before any message
+        self.create_service(Trigger, "~/pause", functools.partial(self._on_pause, True))
+        self.create_service(Trigger, "~/resume", functools.partial(self._on_pause, False))
         self._subs: list[Any] = []
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._taps = _Taps(self) if p["tap"] else None
@@ -253,6 +270,37 @@ class RecorderNode(OmniNode):
         for key, value in extra.items():
             out[str(key)] = value if isinstance(value, str) else json.dumps(value, default=str)
         return out
+
+    @property
+    def paused(self) -> bool:
+        return bool(self.pauses) and self.pauses[-1][1] is None
+
+    def set_paused(self, paused: bool) -> bool:
+        """Pause or resume the writing (module docstring); False when it already was so."""
+        if paused == self.paused:
+            return False
+        now = time.time_ns()
+        if paused:
+            self.pauses.append([now, None])
+        else:
+            self.pauses[-1][1] = now
+        if self._taps is not None:
+            self._taps.send_request()  # nothing while paused, the tapped topics again after
+        self.get_logger().info("paused" if paused else "resumed")
+        return True
+
+    def _on_pause(self, paused: bool, _request: Any, response: Any) -> Any:
+        response.success = self.set_paused(paused)
+        response.message = ("paused" if paused else "recording") + (
+            "" if response.success else " already")
+        return response
+
+    def in_pause(self, first: int, last: int | None = None) -> bool:
+        """Whether a message of log time ``first`` (wall-clock ns) falls in a pause; with
+        ``last``, whether any time from ``first`` to ``last`` does."""
+        last = first if last is None else last
+        return any(start <= last and (end is None or first < end)  # type: ignore[operator]
+                   for start, end in self.pauses)
 
     def wants(self, topic: str) -> bool:
         if self._wanted and topic not in self._wanted:
@@ -298,7 +346,7 @@ class RecorderNode(OmniNode):
                 self.subscribe(topic, type_name, offered, cid)
         if taps is not None:
             taps.recheck()
-            if tuple(sorted(taps.topics)) != taps.requested:
+            if taps.asked() != taps.requested:
                 taps.send_request()  # once for all that changed
             matches = matching.for_context(self.context)
             if matches is not None:  # a lockstep start waits while a topic is undecided
@@ -336,7 +384,10 @@ class RecorderNode(OmniNode):
         if writer.closed:
             return
         try:
-            writer.write(channel_id, data, info["received_timestamp"] or time.time_ns(), None,
+            log_time = info["received_timestamp"] or time.time_ns()
+            if self.pauses and self.in_pause(log_time):
+                return
+            writer.write(channel_id, data, log_time, None,
                          info["publication_sequence_number"] & 0xFFFFFFFF)
         except (OSError, ValueError, TypeError, KeyError) as err:
             self.write_errors += 1
@@ -346,7 +397,8 @@ class RecorderNode(OmniNode):
         out = {"topics": str(sum(1 for c in self.recorded.values() if c >= 0)),
                "messages": str(self.writer.messages),
                "bytes": str(self.writer.bytes),
-               "write errors": str(self.write_errors)}
+               "write errors": str(self.write_errors),
+               "paused": "yes" if self.paused else "no"}
         if self._taps is not None:
             out.update({"topics from taps": str(len(self._taps.topics)),
                         "messages from taps": str(self._taps.messages),
@@ -364,6 +416,8 @@ class RecorderNode(OmniNode):
         msg = self.diagnostics_message()
         if intra.has_readers(self._diag_pub):
             self._diag_pub.publish(msg)
+        if self.paused:
+            return
         try:
             self.writer.write(entry[0], serialize(msg), time.time_ns())
         except (OSError, ValueError) as err:
@@ -384,12 +438,25 @@ class RecorderNode(OmniNode):
                 "taps": json.dumps({k: round(v / 1e9, 4) for k, v in sorted(taps.items())}),
                 "wall_s": f"{time.monotonic() - self._started:.3f}"}
 
+    def pause_record(self) -> dict[str, str]:
+        """The pauses as the file keeps them: how many, the wall seconds paused, and each as
+        [start, end] wall-clock ns (a start of 0: paused from the start; an end of null: paused
+        to the end)."""
+        now = time.time_ns()
+        starts = [start or self._started_ns for start, _ in self.pauses]
+        ends = [end or now for _, end in self.pauses]
+        return {"pauses": str(len(self.pauses)),
+                "paused_s": f"{sum(e - s for s, e in zip(starts, ends, strict=True)) / 1e9:.3f}",
+                "intervals_ns": json.dumps(self.pauses)}
+
     def close(self) -> None:
         """Finish the file: last chunk, summary, footer."""
         if self._taps is not None:
             self._taps.release()
         if not self.writer.closed:
             try:
+                if self.pauses:
+                    self.writer.add_metadata(mcap_io.PAUSES_METADATA_NAME, self.pause_record())
                 self.writer.add_metadata(mcap_io.COST_METADATA_NAME, self.cost())
                 self.writer.close()
             except (OSError, ValueError) as err:
@@ -536,10 +603,14 @@ class _Taps:
             self.cut[topic] = (cid, time.time_ns())
             self.node.subscribe(topic, type_name, offered, cid)
 
+    def asked(self) -> tuple[str, ...]:
+        """The topics to ask the taps for: the tapped ones, none while paused."""
+        return () if self.node.paused else tuple(sorted(self.topics))
+
     def send_request(self) -> None:
         """The tapped topics (on every change, and once a second: a tap drops a request not
         renewed)."""
-        topics = tuple(sorted(self.topics))
+        topics = self.asked()
         if topics or self.requested:
             self._pub.publish(self._request_type(recorder=self.id, topics=list(topics)))
         self.requested = topics
@@ -576,10 +647,17 @@ class _Taps:
             return
         data = memoryview(msg.data)
         tapped, cut = self.topics, self.cut
+        times = msg.log_times
+        # a pause over some of the batch: those messages are left out (module docstring)
+        paused = bool(self.node.pauses) and len(times) > 0 and self.node.in_pause(
+            min(times), max(times))
         offset = 0
-        for topic, log_time, sequence, size in zip(topics, msg.log_times, msg.sequences, sizes,
+        for topic, log_time, sequence, size in zip(topics, times, msg.sequences, sizes,
                                                    strict=True):
             end = offset + size
+            if paused and self.node.in_pause(log_time):
+                offset = end
+                continue
             entry = tapped.get(topic)
             if entry is not None:
                 cid = entry[0]

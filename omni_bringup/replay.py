@@ -111,6 +111,10 @@ def format_info(info: mcap_io.Info) -> str:
         lines.append("Recording cost:    recorder process {recorder_process_cpu_s} CPU s, taps "
                      "{taps_cpu_s} CPU s in {tap_sources} processes, over {wall_s} s of wall "
                      "time".format(**got))
+    pauses = info.metadata.get(mcap_io.PAUSES_METADATA_NAME)
+    if pauses:
+        lines.append(f"Paused:            {pauses.get('pauses', '?')} times, "
+                     f"{pauses.get('paused_s', '?')} s of wall time")
     width = max((len(t.topic) for t in info.topics), default=0)
     tw = max((len(t.type) for t in info.topics), default=0)
     lines.append(f"Topic information: {len(info.topics)} topics")

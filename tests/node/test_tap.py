@@ -202,3 +202,72 @@ def test_a_process_that_stops_right_after_a_batch_loses_nothing(
         got = [deserialize_message(m.data, UInt32).data for m in _values(path, topic)]
         assert got == list(range(1, 301)), (topic, len(got), got[-3:])
     assert [deserialize_message(m.data, UInt32).data for m in _values(path, "/tap/last")] == [300]
+
+
+def _trigger(ros: RosHarness, service: str) -> Any:
+    from std_srvs.srv import Trigger
+
+    client = ros.io.create_client(Trigger, service)
+    ros.spin_until(lambda: client.service_is_ready(), timeout=30.0, what=service)
+    future = client.call_async(Trigger.Request())
+    ros.spin_until(future.done, timeout=30.0, what=f"{service}'s answer")
+    return future.result()
+
+
+def test_a_paused_recorder_writes_nothing_of_the_pause_from_taps_or_subscriptions(
+        ros: RosHarness, tmp_path: Path) -> None:
+    """``start_paused``, then ``~/resume``, ``~/pause`` while the source counts, ``~/resume``
+    again: of the tapped counter the file has two unbroken runs with the pause's gap between
+    them, of a subscribed topic only what was sent while recording; the file says when it was
+    paused."""
+    path = tmp_path / "paused.mcap"
+    recorder, diag = _recorder(ros, path, topics=[*TOPICS, "/pause/direct"],
+                               start_paused=True)
+    direct = ros.publisher(UInt32, "/pause/direct", qos.STREAM)
+    counted = ros.subscribe(UInt32, "/tap/count", qos.STREAM)
+    report = ros.subscribe(String, "/tap/report", qos.LATCHED)
+    source = subprocess.Popen([sys.executable, str(SOURCE)], env=ros.env())
+
+    def send(values: range) -> None:
+        for k in values:
+            direct.publish(UInt32(data=k))
+            ros.spin_for(0.01)
+
+    try:
+        ros.wait_for_subscribers(direct, timeout=30.0)  # the recorder's subscription
+        ros.spin_for(0.5)
+        send(range(1, 21))  # paused: not written
+        first = _trigger(ros, "/recorder/resume")
+        again = _trigger(ros, "/recorder/resume")
+        send(range(101, 121))
+        counted.wait(lambda m: m.data >= 50, timeout=60.0, what="the source's count to 50")
+        paused = _trigger(ros, "/recorder/pause")
+        send(range(201, 221))
+        ros.spin_for(0.5)
+        resumed = _trigger(ros, "/recorder/resume")
+        report.wait(lambda m: True, what="the echo's report", timeout=60.0)
+        assert _stop(source) == 0
+        paused_again = _trigger(ros, "/recorder/pause")
+        ros.spin_for(1.5)  # a diagnostics round while paused
+        values = _recorder_values(diag)
+    finally:
+        _end(source)
+        assert _stop(recorder) == 0
+    assert (first.success, first.message) == (True, "recording")
+    assert (again.success, again.message) == (False, "recording already")
+    assert paused.success and resumed.success and paused_again.success
+    assert values["paused"] == "yes"
+    got = [deserialize_message(m.data, UInt32).data for m in _values(path, "/pause/direct")]
+    assert got == list(range(101, 121))
+    count = [deserialize_message(m.data, UInt32).data for m in _values(path, "/tap/count")]
+    gaps = [(a, b) for a, b in itertools.pairwise(count) if b != a + 1]
+    assert count[0] == 1 and count[-1] == 300 and len(gaps) == 1, (count[:3], gaps)
+    assert gaps[0][0] >= 50, gaps  # recorded up to the pause
+    record = mcap_io.read_info(path).metadata[mcap_io.PAUSES_METADATA_NAME]
+    intervals = json.loads(record["intervals_ns"])
+    assert record["pauses"] == "3" and len(intervals) == 3
+    assert intervals[0][0] == 0 and intervals[-1][1] is None  # from the start; to the end
+    assert float(record["paused_s"]) > 0.5
+    # every written message's log time is outside the pauses
+    for m in _values(path, "/tap/count") + _values(path, "/pause/direct"):
+        assert not any(s <= m.log_time < (e or 1 << 63) for s, e in intervals), m.log_time
