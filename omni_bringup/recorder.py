@@ -512,8 +512,10 @@ class _Taps:
                                  qos.ANNOUNCEMENTS, event_callbacks=quiet)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         node.create_timer(1.0, self.send_request, clock=steady)
-        #: the processes with a tap (participants), looked up once per look at the graph
+        #: the processes with a tap (participants), looked up once per look at the graph, and
+        #: again for a participant not in it (:meth:`has_tap`)
         self._participants: set[str] | None = None
+        self._looked_up: set[str] = set()  # participants looked up again in this look
         # a look at the graph soon after new endpoints: one for all the announcements of a
         # round (a match's start brings some hundred, and a look at every one walked the graph
         # for every undecided topic each time: most of the recorder's CPU in a match)
@@ -523,6 +525,22 @@ class _Taps:
     def new_look(self) -> None:
         """The graph may have changed since the last look (:meth:`RecorderNode.discover`)."""
         self._participants = None
+        self._looked_up.clear()
+
+    def has_tap(self, participant: str) -> bool:
+        """Whether the graph shows a tap in ``participant``'s process. A participant not in the
+        look's list is looked up again (once a look): a look reads each topic's publishers
+        after the list, and a process discovered in between showed its publishers without its
+        tap, which made its topics subscriptions for good (seen: 15 topics, one robot's, in a
+        match, some 500 messages a sim second through DDS to the recorder). Its tap's publisher
+        is made before its nodes' (omni_runtime.node), so the graph shows it first."""
+        if self._participants is None or (participant not in self._participants
+                                          and participant not in self._looked_up):
+            if self._participants is not None:
+                self._looked_up.add(participant)
+            self._participants = {tap.participant_of(i) for i in
+                                  self.node.get_publishers_info_by_topic(tap.ENDPOINTS_TOPIC)}
+        return participant in self._participants
 
     def _look_soon(self) -> None:
         self._soon.cancel()
@@ -531,11 +549,8 @@ class _Taps:
     def _verdict(self, topic: str, infos: Sequence[Any]) -> bool | None:
         """True: the taps serve every publisher of ``topic``; False: a publisher is of a process
         without a tap (the graph shows none there), or of a made node its tap does not serve;
-        None: its process's tap has not been heard yet, or its node is still being made."""
-        if self._participants is None:  # once per look at the graph, not per topic
-            self._participants = {tap.participant_of(i) for i in
-                                  self.node.get_publishers_info_by_topic(tap.ENDPOINTS_TOPIC)}
-        taps = self._participants
+        None: its process's tap has not been heard yet, its node is still being made, or its
+        tap spoke and is gone from the graph (the process is going away)."""
         need: Counter[tuple[str, str]] = Counter(
             (tap.participant_of(i), f"{i.node_namespace.rstrip('/')}/{i.node_name}")
             for i in infos)
@@ -543,7 +558,14 @@ class _Taps:
         for (participant, node), n in need.items():
             if node == self.fqn and topic in SELF_WRITTEN:
                 continue  # the recorder's own (in its process: the graph's name is unique)
-            if participant not in taps:
+            if not self.has_tap(participant):
+                if participant in self.sources:
+                    # its tap spoke, but the graph no longer shows it: the process is going
+                    # away (seen at a match's end: its tap's publisher gone, its nodes' still
+                    # there), and a subscription now would cut the topic from every other
+                    # process's tap: /diagnostics lost the last messages of the others
+                    verdict = None
+                    continue
                 return False
             said = self.sources.get(participant)
             if said is None:

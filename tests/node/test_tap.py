@@ -271,3 +271,44 @@ def test_a_paused_recorder_writes_nothing_of_the_pause_from_taps_or_subscription
     # every written message's log time is outside the pauses
     for m in _values(path, "/tap/count") + _values(path, "/pause/direct"):
         assert not any(s <= m.log_time < (e or 1 << 63) for s, e in intervals), m.log_time
+
+
+def test_a_process_discovered_during_a_look_is_still_taken_from_its_tap(
+        ros: RosHarness, tmp_path: Path) -> None:
+    """A look at the graph lists the processes with a tap first and reads each topic's
+    publishers after: a process discovered in between shows its publishers but is not in the
+    list. It is looked up again, not taken for a process without a tap (whose topics the
+    recorder would subscribe to for good)."""
+    from omni_bringup.recorder import RecorderNode
+
+    source = subprocess.Popen([sys.executable, str(SOURCE)], env=ros.env())
+    try:
+        recorder = ros.add_node(RecorderNode, "recorder", parameter_overrides={
+            "path": str(tmp_path / "look.mcap"), "topics": TOPICS})
+        taps = recorder._taps
+        assert taps is not None
+        ros.spin_until(lambda: recorder.count_publishers("/tap/count") > 0 and any(
+            e["/tap/count /source"] for e, _, _ in taps.sources.values()),
+            timeout=60.0, what="the source's counter and its tap naming it")
+        infos = recorder.get_publishers_info_by_topic("/tap/count")
+        taps.new_look()
+        assert taps._verdict("/tap/count", infos) is True  # the list read now has it
+        taps.new_look()
+        taps._participants = set()  # the list as read before the source was discovered
+        assert taps._verdict("/tap/count", infos) is True
+        # the graph without the tap of a process whose tap spoke (one going away): undecided,
+        # which keeps the topic from the taps
+        participant = tap.participant_of(infos[0])
+        taps._participants.discard(participant)
+        taps._looked_up.add(participant)
+        assert taps._verdict("/tap/count", infos) is None
+        # a publisher of a process without a tap (this test's) is one still
+        own = ros.publisher(UInt32, "/tap/count", qos.STREAM)
+        ros.spin_until(lambda: recorder.count_publishers("/tap/count") == 2, timeout=30.0)
+        taps.new_look()
+        assert taps._verdict("/tap/count", recorder.get_publishers_info_by_topic("/tap/count")) \
+            is False
+        ros.io.destroy_publisher(own)
+    finally:
+        source.send_signal(signal.SIGINT)
+        _end(source)
