@@ -6,7 +6,7 @@ std_msgs/String) when the source is done: what it got, and the topics the tap wa
 
 With ``--stop-after-batch`` the source publishes /tap/last once after the echo's report and stops
 the process (SIGINT) in the round whose end sends it in a batch: the process stops with nothing
-left to send, a batch having just gone out."""
+left to send, a batch having just gone out. ``--count N`` counts to N instead of 300."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from omni_runtime.node import OmniNode
 from omni_runtime.process import NodeSpec, run_nodes
 
 _WALL = Clock(clock_type=ClockType.STEADY_TIME)
-COUNT = 300
+COUNT = int(sys.argv[sys.argv.index("--count") + 1]) if "--count" in sys.argv else 300
 STOP_AFTER_BATCH = "--stop-after-batch" in sys.argv
 _reported = [False]  # the echo has latched its report (the two nodes share the process)
 

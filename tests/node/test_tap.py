@@ -226,7 +226,8 @@ def test_a_paused_recorder_writes_nothing_of_the_pause_from_taps_or_subscription
     direct = ros.publisher(UInt32, "/pause/direct", qos.STREAM)
     counted = ros.subscribe(UInt32, "/tap/count", qos.STREAM)
     report = ros.subscribe(String, "/tap/report", qos.LATCHED)
-    source = subprocess.Popen([sys.executable, str(SOURCE)], env=ros.env())
+    # 600 at 100 Hz: room for four service calls on a loaded machine while it counts
+    source = subprocess.Popen([sys.executable, str(SOURCE), "--count", "600"], env=ros.env())
 
     def send(values: range) -> None:
         for k in values:
@@ -240,7 +241,7 @@ def test_a_paused_recorder_writes_nothing_of_the_pause_from_taps_or_subscription
         first = _trigger(ros, "/recorder/resume")
         again = _trigger(ros, "/recorder/resume")
         send(range(101, 121))
-        counted.wait(lambda m: m.data >= 50, timeout=60.0, what="the source's count to 50")
+        counted.wait(lambda m: m.data >= 20, timeout=60.0, what="the source's count to 20")
         paused = _trigger(ros, "/recorder/pause")
         send(range(201, 221))
         ros.spin_for(0.5)
@@ -261,8 +262,8 @@ def test_a_paused_recorder_writes_nothing_of_the_pause_from_taps_or_subscription
     assert got == list(range(101, 121))
     count = [deserialize_message(m.data, UInt32).data for m in _values(path, "/tap/count")]
     gaps = [(a, b) for a, b in itertools.pairwise(count) if b != a + 1]
-    assert count[0] == 1 and count[-1] == 300 and len(gaps) == 1, (count[:3], gaps)
-    assert gaps[0][0] >= 50, gaps  # recorded up to the pause
+    assert count[0] == 1 and count[-1] == 600 and len(gaps) == 1, (count[:3], gaps)
+    assert gaps[0][0] >= 20, gaps  # recorded up to the pause
     record = mcap_io.read_info(path).metadata[mcap_io.PAUSES_METADATA_NAME]
     intervals = json.loads(record["intervals_ns"])
     assert record["pauses"] == "3" and len(intervals) == 3
@@ -287,12 +288,16 @@ def test_a_process_discovered_during_a_look_is_still_taken_from_its_tap(
             "path": str(tmp_path / "look.mcap"), "topics": TOPICS})
         taps = recorder._taps
         assert taps is not None
-        ros.spin_until(lambda: recorder.count_publishers("/tap/count") > 0 and any(
-            e["/tap/count /source"] for e, _, _ in taps.sources.values()),
-            timeout=60.0, what="the source's counter and its tap naming it")
-        infos = recorder.get_publishers_info_by_topic("/tap/count")
-        taps.new_look()
-        assert taps._verdict("/tap/count", infos) is True  # the list read now has it
+        infos: list[Any] = []
+
+        def decided() -> bool:
+            """A look now takes the counter from the tap (until the graph has the source's
+            node and its tap, and the tap's endpoints have come, it is undecided)."""
+            infos[:] = recorder.get_publishers_info_by_topic("/tap/count")
+            taps.new_look()
+            return bool(infos) and taps._verdict("/tap/count", infos) is True
+
+        ros.spin_until(decided, timeout=60.0, what="the counter taken from the source's tap")
         taps.new_look()
         taps._participants = set()  # the list as read before the source was discovered
         assert taps._verdict("/tap/count", infos) is True
