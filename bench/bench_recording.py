@@ -39,8 +39,10 @@ and 3 only, part 2 from a recording made before).
    printed per block, and as the mean with its 95 % confidence interval. The host's speed
    swings by tens of percent within seconds, so a thread of this process reads it four times a
    second (:func:`bench.machine.probe_ms`, about 2 % of a core, in both kinds of window), and
-   the costs are given again with every window's figures divided by its mean probe time (one
-   run of 16 blocks: wall time +4.7 +-6.4 %, by the probe +2.7 +-4.5 %). A paused recorder
+   the costs are given again with every window's figures divided by its mean probe time. It
+   narrowed one run's interval (16 blocks in a slow spell: wall time +4.7 +-6.4 %, by the probe
+   +2.7 +-4.5 %) and not another's (32 blocks, 773 s at 1.10x: +4.9 +-1.4 %, by the probe
+   +5.8 +-1.6 %): much of a block's spread is the game's own phases. A paused recorder
    still runs (its discovery, its subscriptions to the few topics no tap serves, whose
    messages it drops), so this is the cost of the writing and of the taps, a little under that
    of the whole recorder. Paired games (part 3) differ by as much as the recording costs;
