@@ -188,16 +188,21 @@ class ProcessSampler:
 
 class SimTimeProbe:
     """On every referee state the match runner sees (once a sim second, and at each command)
-    a snapshot of the sampler's CPU counters, keyed by the state's sim time (the runner's own
-    subscription: a probe node of its own would add a DDS participant to the match)."""
+    a snapshot of the sampler's CPU counters and of the wall clock (``time.monotonic``), keyed
+    by the state's sim time (the runner's own subscription: a probe node of its own would add a
+    DDS participant to the match)."""
 
     def __init__(self, sampler: ProcessSampler) -> None:
-        self.snapshots: list[tuple[float, dict[str, float]]] = []
+        #: (sim s, wall s, CPU s so far per group)
+        self.snapshots: list[tuple[float, float, dict[str, float]]] = []
         self._sampler = sampler
 
-    def __call__(self, t: float) -> None:
-        if not self.snapshots or t > self.snapshots[-1][0]:
-            self.snapshots.append((t, self._sampler.sample()))
+    def __call__(self, t: float) -> bool:
+        """Snapshot at sim time ``t``; False (none taken) for a time not past the last one."""
+        if self.snapshots and t <= self.snapshots[-1][0]:
+            return False
+        self.snapshots.append((t, time.monotonic(), self._sampler.sample()))
+        return True
 
 
 def _kind(group: str, grouping: str) -> str:
@@ -234,7 +239,7 @@ def bench(grouping: str, duration: float, seed: int, domain_id: int, interval: f
     snaps = [s for s in probe.snapshots if s[0] >= warmup]
     steady: dict[str, float] = {}
     if len(snaps) >= 2:
-        (t0, a), (t1, b) = snaps[0], snaps[-1]
+        (t0, _, a), (t1, _, b) = snaps[0], snaps[-1]
         steady = _per_kind({g: b.get(g, 0.0) - a.get(g, 0.0) for g in b}, grouping, t1 - t0)
     by_group = {g: v / sim for g, v in sorted(final.items())}
     return {

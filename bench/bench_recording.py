@@ -259,26 +259,14 @@ class _Pauser:
         self._context.try_shutdown()
 
 
-def _mean_ci(values: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95 % confidence interval (Student's t)."""
-    import statistics
-
-    from scipy import stats
-
-    mean = statistics.fmean(values)
-    if len(values) < 2:
-        return mean, math.inf
-    half = stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / math.sqrt(len(values))
-    return mean, half
-
-
 def interleaved(args: argparse.Namespace) -> None:
     """Part 4 (``--interleaved N``, module docstring)."""
     import threading
 
-    from bench.bench_match import BENCH, OBSERVER, ProcessSampler
+    from bench.bench_match import BENCH, OBSERVER, ProcessSampler, SimTimeProbe
     from bench.machine import probe_ms
     from omni_bringup.match import play
+    from omni_bringup.match_stats import mean_interval
 
     window, settle, warmup = args.window, args.settle, args.warmup
     windows = 4 * args.interleaved
@@ -287,7 +275,6 @@ def interleaved(args: argparse.Namespace) -> None:
     print(f"== one {duration:.0f} s 4v4 game recorded, its recorder paused and resumed every "
           f"{window:g} sim s after {warmup:g} s ({args.interleaved} blocks of 4 windows) ...",
           flush=True)
-    marks: list[tuple[float, float, float]] = []  # sim s, wall s, CPU s of the match
     probes: list[tuple[float, float]] = []  # wall s, probe ms
     done = threading.Event()
 
@@ -298,14 +285,12 @@ def interleaved(args: argparse.Namespace) -> None:
     prober = threading.Thread(target=probe, daemon=True)
     pauser = _Pauser(args.domain_id)
     with tempfile.TemporaryDirectory() as tmp, ProcessSampler(interval=0.5) as sampler:
+        snapshot = SimTimeProbe(sampler)
         state = [True]
 
         def on_state(t: float) -> None:
-            if marks and t <= marks[-1][0]:
+            if not snapshot(t):
                 return
-            cpu = sampler.sample()
-            marks.append((t, time.monotonic(),
-                          sum(v for k, v in cpu.items() if k not in (BENCH, OBSERVER))))
             k = int((t - warmup) // window)
             if 0 <= k < windows and recorded[k] != state[0]:
                 state[0] = recorded[k]
@@ -332,6 +317,10 @@ def interleaved(args: argparse.Namespace) -> None:
           f"{pauses.get('pauses', 0)} pauses, {pauses.get('paused_s', 0)} s paused, "
           f"{info.message_count} messages")
 
+    # sim s, wall s, CPU s of the match's processes
+    marks = [(t, wall, sum(v for k, v in cpu.items() if k not in (BENCH, OBSERVER)))
+             for t, wall, cpu in snapshot.snapshots]
+
     def at(t: float) -> tuple[float, float, float]:
         return min(marks, key=lambda m: abs(m[0] - t))
 
@@ -342,17 +331,17 @@ def interleaved(args: argparse.Namespace) -> None:
         span = max(t1 - t0, 1e-9)
         inside = [ms for w, ms in probes if w0 <= w <= w1] or [math.nan]
         rates.append(((w1 - w0) / span, (c1 - c0) / span, sum(inside) / len(inside)))
-    costs: dict[str, list[float]] = {"wall time": [], "CPU": [], "wall time, by the probe": [],
-                                     "CPU, by the probe": []}
+    # what is compared: the column of rates, and whether divided by the window's probe ms
+    measures = {"wall time": (0, False), "CPU": (1, False), "wall time, by the probe": (0, True),
+                "CPU, by the probe": (1, True)}
+    costs: dict[str, list[float]] = {label: [] for label in measures}
     for b in range(args.interleaved):
         block = range(4 * b, 4 * b + 4)
         on = [rates[k] for k in block if recorded[k]]
         off = [rates[k] for k in block if not recorded[k]]
-        for i, label in enumerate(costs):
-            col = i % 2
-            scaled = i >= 2
-            a = sum(r[col] / (r[2] if scaled else 1.0) for r in on)
-            c = sum(r[col] / (r[2] if scaled else 1.0) for r in off)
+        for label, (col, by_probe) in measures.items():
+            a = sum(r[col] / (r[2] if by_probe else 1.0) for r in on)
+            c = sum(r[col] / (r[2] if by_probe else 1.0) for r in off)
             costs[label].append(100.0 * (a / c - 1.0))
         print(f"block {b + 1}: recorded {sum(r[0] for r in on) / 2:.3f} wall s and "
               f"{sum(r[1] for r in on) / 2:.3f} CPU s per sim s (probe "
@@ -360,8 +349,9 @@ def interleaved(args: argparse.Namespace) -> None:
               f"{sum(r[1] for r in off) / 2:.3f} ({sum(r[2] for r in off) / 2:.1f} ms): "
               + ", ".join(f"{label} {v[-1]:+.1f} %" for label, v in costs.items()))
     for label, values in costs.items():
-        mean, half = _mean_ci(values)
-        print(f"recording costs {mean:+.1f} % of the match's {label} (95 % CI +-{half:.1f}, "
+        mean, low, high = mean_interval(values)
+        print(f"recording costs {mean:+.1f} % of the match's {label} (95 % CI "
+              f"+-{(high - low) / 2:.1f}, "
               f"{len(values)} blocks; target: under 5 % of the wall time)")
     print(f"machine speed (bench/machine.py): {speed[0]:.1f} ms before, {speed[1]:.1f} ms after")
 

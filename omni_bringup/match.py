@@ -325,7 +325,7 @@ class Observer:
     """What the match runner records from the graph, as the plain records of match_stats."""
 
     def __init__(self, node: Any, names: Sequence[str], foxglove: Any = None,
-                 on_state: Callable[[float], None] | None = None) -> None:
+                 on_state: Callable[[float], object] | None = None) -> None:
         from omni_msgs.msg import (
             GroundTruth,
             KickerState,
@@ -463,7 +463,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
          full: bool = False, record: str | None = None, topics: Sequence[str] = (),
          record_images: bool = False, report: str | None = None, foxglove: int | None = None,
          progress: bool = True,
-         on_state: Callable[[float], None] | None = None) -> dict[str, Any]:
+         on_state: Callable[[float], object] | None = None) -> dict[str, Any]:
     """A refereed 4v4 match: both teams' whole stacks, cyan on the ``cyan`` role table, magenta
     on ``opponent``'s, for ``duration`` s of sim time (``full``: until the referee ends the
     second half of a full-length match), in ``mode`` (lockstep or realtime).
