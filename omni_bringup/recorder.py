@@ -380,18 +380,31 @@ class RecorderNode(OmniNode):
     def _on_message(self, channel_id: int, data: bytes, info: Mapping[str, Any]) -> None:
         """One raw message as rclpy takes it (``info``: rmw's message info, integers); run
         for every recorded message, so it does only what the file needs."""
-        writer = self.writer
-        if writer.closed:
+        if self.writer.closed:
             return
         try:
             log_time = info["received_timestamp"] or time.time_ns()
-            if self.pauses and self.in_pause(log_time):
-                return
-            writer.write(channel_id, data, log_time, None,
-                         info["publication_sequence_number"] & 0xFFFFFFFF)
-        except (OSError, ValueError, TypeError, KeyError) as err:
-            self.write_errors += 1
-            self.get_logger().error(f"write failed: {err!r}", throttle_duration_sec=2.0)
+            sequence = info["publication_sequence_number"] & 0xFFFFFFFF
+        except (KeyError, TypeError) as err:
+            self._write_failed(err)
+            return
+        if not (self.pauses and self.in_pause(log_time)):
+            self.write(channel_id, data, log_time, sequence)
+
+    def write(self, channel_id: int, data: bytes | memoryview, log_time: int,
+              sequence: int = 0) -> bool:
+        """One message into the file (publish time: its stamp, :meth:`mcap_io.McapWriter.write`); a
+        write that fails is counted and logged, and gives False."""
+        try:
+            self.writer.write(channel_id, data, log_time, None, sequence)
+        except (OSError, ValueError, TypeError) as err:
+            self._write_failed(err)
+            return False
+        return True
+
+    def _write_failed(self, err: Exception) -> None:
+        self.write_errors += 1
+        self.get_logger().error(f"write failed: {err!r}", throttle_duration_sec=2.0)
 
     def diagnostic_values(self) -> dict[str, str]:
         out = {"topics": str(sum(1 for c in self.recorded.values() if c >= 0)),
@@ -416,13 +429,8 @@ class RecorderNode(OmniNode):
         msg = self.diagnostics_message()
         if intra.has_readers(self._diag_pub):
             self._diag_pub.publish(msg)
-        if self.paused:
-            return
-        try:
-            self.writer.write(entry[0], serialize(msg), time.time_ns())
-        except (OSError, ValueError) as err:
-            self.write_errors += 1
-            self.get_logger().error(f"write failed: {err!r}", throttle_duration_sec=2.0)
+        if not self.paused:
+            self.write(entry[0], serialize(msg), time.time_ns())
 
     def cost(self) -> dict[str, str]:
         """What the recording cost so far: the CPU time of the recorder's process (all its
@@ -664,20 +672,19 @@ class _Taps:
                 f"{len(msg.data)} bytes for {sum(sizes)}: refused", throttle_duration_sec=2.0)
             return
         self.cpu_ns[source] = int(msg.cpu_ns)
-        writer = self.node.writer
-        if writer.closed:
+        node = self.node
+        if node.writer.closed:
             return
         data = memoryview(msg.data)
         tapped, cut = self.topics, self.cut
         times = msg.log_times
         # a pause over some of the batch: those messages are left out (module docstring)
-        paused = bool(self.node.pauses) and len(times) > 0 and self.node.in_pause(
-            min(times), max(times))
+        paused = bool(node.pauses) and len(times) > 0 and node.in_pause(min(times), max(times))
         offset = 0
         for topic, log_time, sequence, size in zip(topics, times, msg.sequences, sizes,
                                                    strict=True):
             end = offset + size
-            if paused and self.node.in_pause(log_time):
+            if paused and node.in_pause(log_time):
                 offset = end
                 continue
             entry = tapped.get(topic)
@@ -686,14 +693,8 @@ class _Taps:
             else:
                 late = cut.get(topic)
                 cid = late[0] if late is not None and log_time < late[1] else 0
-            if cid > 0:
-                try:
-                    writer.write(cid, data[offset:end], log_time, None, sequence)
-                    self.messages += 1
-                except (OSError, ValueError, TypeError) as err:
-                    self.node.write_errors += 1
-                    self.node.get_logger().error(f"write failed: {err!r}",
-                                                 throttle_duration_sec=2.0)
+            if cid > 0 and node.write(cid, data[offset:end], log_time, sequence):
+                self.messages += 1
             offset = end
 
 
