@@ -370,8 +370,15 @@ def _texts(*texts: str) -> bytes:
 def _doubles(values: Any, n: int) -> bytes:
     """A fixed array of ``n`` float64 (rosidl keeps it as a numpy array) as its bytes: one copy,
     where packing built ``n`` Python floats (the figures: :func:`writer`)."""
-    if type(values) is np.ndarray and values.dtype == _F8 and values.shape == (n,):
-        return values.tobytes()
+    if type(values) is np.ndarray:
+        if values.dtype == _F8 and values.shape == (n,):
+            return values.tobytes()
+        if values.size == n and values.dtype.kind in "biuf":
+            # Another shape or number type (set on the slot, or a (6, 6) covariance, which
+            # rosidl's setter keeps): its values in row-major order, as ROS defines a
+            # covariance. rclpy's conversion reads such an array past its rows (stride by
+            # row: 0, 6, 12, ... then memory after it), so these bytes are the right ones.
+            return values.astype(_F8).reshape(n).tobytes()
     return struct.pack(f"<{n}d", *values)  # anything else: struct.error unless n numbers
 
 
@@ -471,7 +478,7 @@ def writer(msg_type: Any) -> Callable[[Any], bytes] | None:
     strings after a header's stamp as bytes built once per set of names (:func:`_texts`): with
     both packed value by value, as before, the same run gave MotorVoltages 2.3, Odometry 5.7,
     PoseWithCovarianceStamped 3.7 us. A value these writers cannot pack (an integer out of its
-    field's range, a fixed array of another length or shape) goes to rclpy, whose conversion
+    field's range, a fixed array of another length) goes to rclpy, whose conversion
     says what is wrong with it."""
     write = _WRITERS.get(msg_type.__module__)
     if write is None:

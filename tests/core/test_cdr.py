@@ -304,19 +304,23 @@ def test_voltages_written_here_and_what_cannot_be_written_goes_to_rclpy() -> Non
     assert deserialize_message(cdr.serialize(js), JointState) == js
 
 
-def test_a_covariance_not_kept_as_36_doubles_is_written_as_rclpy_writes_it() -> None:
-    """The writers copy a covariance's numpy bytes only when it is the flat float64 array
-    rosidl keeps; an array of another shape or type (set on the slot, past rosidl's setter)
-    goes value by value, or to rclpy where that cannot pack it: never its raw bytes."""
+def test_a_covariance_not_kept_as_36_doubles_is_written_row_major() -> None:
+    """The writers copy a covariance's numpy bytes as they are only when it is the flat float64
+    array rosidl keeps; an array of another shape or type (a (6, 6) one, which rosidl's setter
+    keeps, or one set on the slot) goes as its values in row-major order. rclpy's own write of
+    the (6, 6) array is not that (it reads the array past its rows), so the rest of the message
+    is checked against rclpy's write of a flat copy."""
     m = _odometry(np.random.default_rng(11))
     m.pose.covariance = np.arange(36.0).reshape(6, 6)  # rosidl's setter keeps the shape
     assert m.pose.covariance.shape == (6, 6)
-    assert deserialize_message(cdr.serialize(m), Odometry) == \
-        deserialize_message(serialize_message(m), Odometry)
+    got = deserialize_message(cdr.serialize(m), Odometry)
+    assert list(got.pose.covariance) == [float(v) for v in range(36)]
+    m.pose.covariance = np.arange(36.0)
+    assert got == deserialize_message(serialize_message(m), Odometry)
     p = _pose_stamped(np.random.default_rng(12))
     p.pose._covariance = np.arange(36, dtype=np.float32)
-    got = deserialize_message(cdr.serialize(p), PoseWithCovarianceStamped)
-    assert list(got.pose.covariance) == [float(v) for v in range(36)]
+    got_pose = deserialize_message(cdr.serialize(p), PoseWithCovarianceStamped)
+    assert list(got_pose.pose.covariance) == [float(v) for v in range(36)]
     v = MotorVoltages()
     v._voltages = np.array([1, 2, 3], dtype=np.int64)
     assert cdr.motor_voltages(cdr.serialize(v))[1] == (1.0, 2.0, 3.0)

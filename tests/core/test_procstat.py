@@ -21,7 +21,9 @@ def test_sample_reads_memory_and_cpu_of_a_live_process_and_none_of_a_dead_one() 
     assert after is not None
     assert after.rss_bytes - before.rss_bytes > 60 * 2**20
     assert 0 < after.pss_bytes <= after.rss_bytes
-    assert after.pss_bytes - before.pss_bytes > 60 * 2**20
+    # PSS also moves with the shares of the pages this process shares, as other processes
+    # come and go (CI saw the 64 MiB block add 59 MiB), so the margin is wider than RSS's
+    assert after.pss_bytes - before.pss_bytes > 48 * 2**20
     assert after.cpu_seconds > before.cpu_seconds
     assert after.hwm_bytes >= after.rss_bytes
     child = subprocess.Popen([sys.executable, "-c", "pass"])
