@@ -106,8 +106,10 @@ def test_a_process_reports_its_matches_and_the_bridge_starts_once_all_are(
         # no reader of the encoders yet: not connected, so no tick; the report says the
         # control node's motion goal subscription is matched with nothing, the model bridge's
         # motor_voltages subscription with the control node in the same process
-        first = reports.wait(lambda m: "/cyan/r1/control" in m.nodes and not m.pending,
-                             timeout=60.0, what="a report with both nodes made")
+        # this process's reports only (a stray stack in the same domain reports the same names)
+        ours = f"/{proc.pid}"
+        first = reports.wait(lambda m: m.source.endswith(ours) and "/cyan/r1/control" in m.nodes
+                             and not m.pending, timeout=60.0, what="a report with both nodes made")
         entries = _entries(first)
         assert entries[(f"{NS}/motor_voltages", False)] == 1
         assert entries[(f"{NS}/motor_voltages", True)] == 1
@@ -118,7 +120,8 @@ def test_a_process_reports_its_matches_and_the_bridge_starts_once_all_are(
         assert not clock.messages, "ticked before every robot was connected"
         joints = ros.subscribe(JointState, f"{NS}/joint_states", qos.SENSOR)
         # the harness's reader: the report counts it, and the lockstep starts
-        reports.wait(lambda m: _entries(m).get((f"{NS}/joint_states", True)) == 1,
+        reports.wait(lambda m: m.source.endswith(ours)
+                     and _entries(m).get((f"{NS}/joint_states", True)) == 1,
                      timeout=30.0, what="the encoders' publisher matched with the harness")
         clock.wait(lambda m: True, timeout=30.0, what="tick 0")
         joints.wait(lambda m: True, timeout=30.0, what="the encoders of tick 0")
