@@ -2,11 +2,20 @@
 
 Subscribes the team's ``/<team>/role_assignment`` (latched) and ``/<team>/team_world_model``, the
 robot's own ``pose``, ``kicker_state`` and ``motion_status``, and ``/referee/state`` (which goal
-is the opponent's). On every team world model (30 Hz, so deterministic in lockstep) it ticks the
-:class:`~role_engine.engine.RoleEngine` and publishes the behaviour's body goal as
-``motion_goal`` (latched; only when it changes by more than ``replan_distance`` or
-``replan_heading``, since each new goal restarts the controller's profile), its kicks as
-``kick_request``, and ``role_status`` when role, behaviour or result change.
+is the opponent's). On every team world model (30 Hz, on the vision schedule) it ticks the
+:class:`~role_engine.engine.RoleEngine` with the newest of its other inputs, and publishes the
+behaviour's body goal as ``motion_goal`` (latched; only when it changes by more than
+``replan_distance`` or ``replan_heading``, since each new goal restarts the controller's
+profile), its kicks as ``kick_request``, and ``role_status`` when role, behaviour or result
+change.
+
+Not exact in a multi-process lockstep match (a departure from DESIGN.md "Time", which asks the same
+match message for message): the team world model comes from another process, and the simulator
+does not wait for it, so which tick's pose, kicker and motion status this node holds when it comes,
+and the tick at which control starts the goal, depend on the host's timing (README, "sim_bridge").
+Exact would take a stamp rule at both ends: here the inputs stamped as the team world model, and
+in control a goal started a fixed number of ticks after that stamp, control waiting at that tick
+for this node's word on it (a new goal, or none).
 """
 
 from __future__ import annotations
