@@ -4,6 +4,7 @@
     omni-replay play FILE [--rate 2] [--start 10] [--stop 20] [--topics /a /b] [--loop]
     omni-replay rerun FILE --nodes localization,world_model [--set localization.fusion=eq41]
                            [--out FILE.rerun.mcap] [--tolerance 1e-9] [--json]
+    omni-replay diff A.mcap B.mcap [--topics /a /b] [--tolerance 1e-9] [--json]
 
 ``info`` prints topics, types, counts, duration, start and end, compression and size, like
 ``ros2 bag info``, from the summary section (fast on any size); a file without one (a killed
@@ -31,6 +32,12 @@ file under ``/rerun/<topic>``, and compared with what was recorded on the same t
 max and mean absolute difference of the numeric fields, first divergence. Exit code 0 when every
 compared topic has the same count and no field differs by more than ``--tolerance``, 1
 otherwise: a recorded game as a regression test.
+
+``diff`` compares two recordings the same way, topic by topic (every topic either has, but
+``/rosout``, ``/parameter_events`` and ``/diagnostics``; or ``--topics``): decoded messages paired
+by header stamp, so padding bytes and log times do not count. It prints each topic's verdict and
+the earliest first divergence over all topics (the sim time, the topic, the field), which is where
+two runs of the same seed part; exit code 0 when every topic is the same, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ import os
 import signal
 import sys
 import time
+from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -265,6 +273,9 @@ class TopicDiff:
     max_field: str = ""  # the field path where max_diff is
     mean_diff: float = 0.0
     first_divergence: str = ""
+    #: the pairing key of the first divergence (stamp, ns; or index; diff: None for a topic
+    #: without a header, whose index is no time)
+    first_key: int | None = None
 
     def same(self, tolerance: float) -> bool:
         return (self.recorded == self.rerun and not self.first_divergence
@@ -300,8 +311,9 @@ def _pairs(recorded: Sequence[tuple[int, Any]], rerun: Sequence[tuple[int, Any]]
 
 
 def compare(topic: str, recorded: Sequence[tuple[int, Any]], rerun: Sequence[tuple[int, Any]],
-            tolerance: float) -> TopicDiff:
-    """Compare messages given as (pairing key, message): the header stamp, or the index."""
+            tolerance: float, labels: tuple[str, str] = ("recorded", "rerun")) -> TopicDiff:
+    """Compare messages given as (pairing key, message): the header stamp, or the index;
+    ``labels`` name the two sides in the first divergence's text."""
     diff = TopicDiff(topic, len(recorded), len(rerun))
     total = 0.0
     n = 0
@@ -322,13 +334,37 @@ def compare(topic: str, recorded: Sequence[tuple[int, Any]], rerun: Sequence[tup
             if d > diff.max_diff:
                 diff.max_diff, diff.max_field = d, path
             if d > tolerance and not diff.first_divergence:
-                diff.first_divergence = (f"message {i}: {path} recorded {x!r}, rerun {y!r}")
+                diff.first_divergence = (f"message {i}: {path} {labels[0]} {_shown(x)}, "
+                                         f"{labels[1]} {_shown(y)}")
+                diff.first_key = recorded[i][0]
     diff.compared = paired
     diff.mean_diff = total / n if n else 0.0
-    if not diff.first_divergence and paired < max(len(recorded), len(rerun)):
-        diff.first_divergence = (f"{len(recorded) - paired} recorded and {len(rerun) - paired} "
-                                 "rerun messages have no counterpart with the same stamp")
+    if paired < max(len(recorded), len(rerun)):
+        if not diff.first_divergence:
+            diff.first_divergence = (f"{len(recorded) - paired} {labels[0]} and "
+                                     f"{len(rerun) - paired} {labels[1]} messages have no "
+                                     "counterpart with the same stamp")
+        a, b = Counter(k for k, _ in recorded), Counter(k for k, _ in rerun)
+        alone = min((a - b) + (b - a))  # the first key only one side has
+        diff.first_key = alone if diff.first_key is None else min(diff.first_key, alone)
     return diff
+
+
+def _shown(value: Any) -> str:
+    """A field's value as text: a numpy scalar as the Python number it holds."""
+    return repr(value.item() if hasattr(value, "item") else value)
+
+
+def _print_diffs(diffs: Sequence[TopicDiff], tolerance: float,
+                 labels: tuple[str, str] = ("recorded", "rerun")) -> None:
+    """One line per compared topic: counts, differences, verdict, first divergence."""
+    for d in diffs:
+        verdict = "same" if d.same(tolerance) else "DIFFERS"
+        where = f" ({d.max_field})" if d.max_field else ""
+        print(f"  {d.topic}: {labels[0]} {d.recorded}, {labels[1]} {d.rerun}, compared "
+              f"{d.compared}, max diff {d.max_diff:.3g}{where}, mean diff {d.mean_diff:.3g}: "
+              f"{verdict}" + (f"; first divergence: {d.first_divergence}"
+                              if d.first_divergence else ""))
 
 
 # -- rerun: running ---------------------------------------------------------------------------
@@ -562,12 +598,7 @@ def _rerun(args: argparse.Namespace) -> int:
     else:
         print(f"re-ran {', '.join(node_names)} on {fed} recorded messages in {wall:.1f} s "
               f"({rerun.timeouts} steps timed out); outputs in {out}")
-        for d in diffs:
-            verdict = "same" if d.same(args.tolerance) else "DIFFERS"
-            where = f" ({d.max_field})" if d.max_field else ""
-            print(f"  {d.topic}: recorded {d.recorded}, rerun {d.rerun}, compared {d.compared}, "
-                  f"max diff {d.max_diff:.3g}{where}, mean diff {d.mean_diff:.3g}: {verdict}"
-                  + (f"; first divergence: {d.first_divergence}" if d.first_divergence else ""))
+        _print_diffs(diffs, args.tolerance)
         if not diffs:
             print("  no output of the re-run nodes was recorded: nothing to compare")
     return 0 if ok else 1
@@ -596,6 +627,68 @@ def _write_rerun(src: str, out: Path, rerun: _Rerun, qos_to_dict: Any) -> None:
 
 
 # -- command line -----------------------------------------------------------------------------
+# -- diff -------------------------------------------------------------------------------------
+def _by_topic(path: str, topics: Sequence[str] | None) -> dict[str, tuple[str, list[bytes]]]:
+    """(type, CDR of each message in log time order) per topic of a recording, in one pass."""
+    out: dict[str, tuple[str, list[bytes]]] = {}
+    warnings: list[str] = []
+    for m in mcap_io.read_messages(path, topics, warnings=warnings):
+        if topics is None and m.topic in _UNSEEN:
+            continue
+        out.setdefault(m.topic, (m.type, []))[1].append(m.data)
+    for w in warnings:
+        print(f"warning: {path}: {w}", file=sys.stderr)
+    return out
+
+
+def diff_recordings(a: str, b: str, topics: Sequence[str] | None = None,
+                    tolerance: float = 1e-9) -> list[TopicDiff]:
+    """Every topic of either recording (or ``topics``) compared: decoded messages paired by
+    header stamp (module docstring). A topic whose type differs, or cannot be imported,
+    differs as a whole."""
+    from rclpy.serialization import deserialize_message
+
+    from omni_bringup.recorder import message_class
+
+    side_a, side_b = _by_topic(a, topics), _by_topic(b, topics)
+    diffs = []
+    for topic in sorted(set(side_a) | set(side_b)):
+        type_a, data_a = side_a.get(topic, ("", []))
+        type_b, data_b = side_b.get(topic, ("", []))
+        cls = message_class(type_a or type_b)
+        if (type_a and type_b and type_a != type_b) or cls is None:
+            why = f"types {type_a or '-'} and {type_b or '-'}" if cls is not None else \
+                f"type {type_a or type_b} cannot be imported"
+            diffs.append(TopicDiff(topic, len(data_a), len(data_b), first_divergence=why))
+            continue
+        keyed = [[(_stamp_key(cls, m, i), m) for i, m in
+                  enumerate(deserialize_message(d, cls) for d in data)]
+                 for data in (data_a, data_b)]
+        d = compare(topic, keyed[0], keyed[1], tolerance, labels=("A", "B"))
+        if "header" not in cls.get_fields_and_field_types():
+            d.first_key = None
+        diffs.append(d)
+    return diffs
+
+
+def _diff(args: argparse.Namespace) -> int:
+    diffs = diff_recordings(args.a, args.b, args.topics, args.tolerance)
+    ok = all(d.same(args.tolerance) for d in diffs)
+    parted = [d for d in diffs if not d.same(args.tolerance) and d.first_key is not None]
+    first = min(parted, key=lambda d: d.first_key or 0) if parted else None
+    if args.json:
+        print(json.dumps({"a": args.a, "b": args.b, "same": ok,
+                          "first": first.topic if first else None,
+                          "topics": [d.__dict__ for d in diffs]}, indent=1))
+    else:
+        _print_diffs(diffs, args.tolerance, labels=("A", "B"))
+        differ = sum(1 for d in diffs if not d.same(args.tolerance))
+        print(f"{len(diffs)} topics, {differ} differ" + (
+            f"; the runs part at {(first.first_key or 0) / 1e9:.3f} s on {first.topic} "
+            f"(its first divergence: {first.first_divergence})" if first else ""))
+    return 0 if ok else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="omni-replay", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -630,6 +723,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="wall seconds to wait for the nodes to process one input")
     p.add_argument("--json", action="store_true", help="the report as JSON on stdout")
     p.add_argument("--domain-id", type=int, default=None)
+    p = sub.add_parser("diff", help="compare two recordings topic by topic")
+    p.add_argument("a")
+    p.add_argument("b")
+    p.add_argument("--topics", nargs="+", help="topics to compare (default all)")
+    p.add_argument("--tolerance", type=float, default=1e-9,
+                   help="largest accepted difference of a numeric field")
+    p.add_argument("--json", action="store_true", help="the report as JSON on stdout")
     return parser
 
 
@@ -638,7 +738,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "rate", 1.0) <= 0 or not math.isfinite(getattr(args, "rate", 1.0)):
         print("omni-replay: error: --rate must be a positive number", file=sys.stderr)
         return 2
-    handlers = {"info": _info, "play": _play, "rerun": _rerun}
+    handlers = {"info": _info, "play": _play, "rerun": _rerun, "diff": _diff}
     try:
         return handlers[args.command](args)
     except mcap_io.RecordingError as err:
