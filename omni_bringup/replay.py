@@ -626,7 +626,6 @@ def _write_rerun(src: str, out: Path, rerun: _Rerun, qos_to_dict: Any) -> None:
     writer.close()
 
 
-# -- command line -----------------------------------------------------------------------------
 # -- diff -------------------------------------------------------------------------------------
 def _by_topic(path: str, topics: Sequence[str] | None) -> dict[str, tuple[str, list[bytes]]]:
     """(type, CDR of each message in log time order) per topic of a recording, in one pass."""
@@ -689,6 +688,7 @@ def _diff(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+# -- command line -----------------------------------------------------------------------------
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="omni-replay", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
