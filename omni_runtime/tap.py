@@ -31,7 +31,8 @@ How:
 - A latched (transient-local) publisher is never tapped: the recorder subscribes to latched
   topics, and so gets the value published before it joined.
 - Without a live request (no recorder matched, or its request not renewed for
-  :data:`REQUEST_TIMEOUT`), nothing is serialized or kept, and once the endpoints are announced
+  :data:`REQUEST_TIMEOUT` while no recorder's batch reader is matched), nothing is serialized or
+  kept, and once the endpoints are announced
   the tap's timer is cancelled: a request or a new endpoint starts it again. (It ran at 10 Hz all
   the time before: a third of a robot process's executor rounds in an unrecorded 4v4 match ran
   no callback but a timer's, each a wake of the process.)
@@ -77,7 +78,11 @@ IDLE_PERIOD = 1.0
 CLOSE_WAIT = 2.0
 """Wall seconds a stopping process waits for its last batch to be acknowledged."""
 REQUEST_TIMEOUT = 3.0
-"""A recorder's request not renewed for this many wall seconds is dropped."""
+"""A recorder's request not renewed for this many wall seconds is dropped, once no recorder's
+batch reader is matched. While one is, a late renewal is a starved recorder (or a starved process
+here), not a gone one: the fault test's per-node match lost one tick of the simulator's topics when
+the simulator stalled 2.1 s and its next flush dropped the request before the renewal waiting in
+its queue was taken. A SIGKILLed recorder's reader goes with its participant's lease."""
 MAX_UNSENT = 20_000
 """Messages kept at most while no recorder's batch reader is matched (then they are dropped)."""
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
@@ -204,8 +209,10 @@ class Tap:
 
     def _update_wanted(self) -> None:
         now = time.monotonic()
-        for recorder, (renewed, _) in list(self._requests.items()):
-            if now - renewed > REQUEST_TIMEOUT:
+        stale = [r for r, (renewed, _) in self._requests.items()
+                 if now - renewed > REQUEST_TIMEOUT]
+        if stale and not (self._pub is not None and self._pub.get_subscription_count() > 0):
+            for recorder in stale:  # no recorder's reader left (REQUEST_TIMEOUT)
                 del self._requests[recorder]
         self.wanted = frozenset().union(*(t for _, t in self._requests.values()))
 

@@ -317,3 +317,30 @@ def test_a_process_discovered_during_a_look_is_still_taken_from_its_tap(
     finally:
         source.send_signal(signal.SIGINT)
         _end(source)
+
+
+def test_a_late_renewal_drops_no_request_while_a_recorder_is_matched(ros: RosHarness) -> None:
+    """A recorder's request not renewed for REQUEST_TIMEOUT lapses only once no recorder's
+    batch reader is matched: a starved recorder (or process) is not a gone one. Before, the
+    fault test lost a tick of the simulator's topics when the simulator stalled 2.1 s."""
+    import time
+
+    from omni_msgs.msg import TapRequest
+
+    t = tap.Tap()
+    t.attach(ros.io)
+    t._on_request(TapRequest(recorder="late", topics=["/tap/late"]))
+    assert t.wanted == {"/tap/late"}
+    reader = ros.io.create_subscription(TapBatch, tap.BATCH_TOPIC, lambda _m: None,
+                                        tap.BATCH_QOS)
+    ros.spin_until(lambda: t._pub.get_subscription_count() == 1, timeout=30.0,
+                   what="the batch reader matched")
+    stale = time.monotonic() - 2 * tap.REQUEST_TIMEOUT
+    t._requests["late"] = (stale, frozenset({"/tap/late"}))  # its renewals are late
+    t._update_wanted()
+    assert t.wanted == {"/tap/late"}, "a matched recorder's request lapsed"
+    ros.io.destroy_subscription(reader)  # the recorder is gone
+    ros.spin_until(lambda: t._pub.get_subscription_count() == 0, timeout=30.0,
+                   what="the batch reader gone")
+    t._update_wanted()
+    assert t.wanted == frozenset()
