@@ -80,9 +80,10 @@ CLOSE_WAIT = 2.0
 REQUEST_TIMEOUT = 3.0
 """A recorder's request not renewed for this many wall seconds is dropped, once no recorder's
 batch reader is matched. While one is, a late renewal is a starved recorder (or a starved process
-here), not a gone one: the fault test's per-node match lost one tick of the simulator's topics when
-the simulator stalled 2.1 s and its next flush dropped the request before the renewal waiting in
-its queue was taken. A SIGKILLed recorder's reader goes with its participant's lease."""
+here), not a gone one: the fault test's per-node match lost one tick of the simulator's topics
+after the simulator stalled 2.1 s, most likely as its next flush dropped the request before the
+renewal waiting in its queue was taken. A SIGKILLed recorder's reader goes with its participant's
+lease."""
 MAX_UNSENT = 20_000
 """Messages kept at most while no recorder's batch reader is matched (then they are dropped)."""
 BATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
