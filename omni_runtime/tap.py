@@ -32,10 +32,10 @@ How:
   topics, and so gets the value published before it joined.
 - Without a live request (no recorder matched, or its request not renewed for
   :data:`REQUEST_TIMEOUT` while no recorder's batch reader is matched), nothing is serialized or
-  kept, and once the endpoints are announced
-  the tap's timer is cancelled: a request or a new endpoint starts it again. (It ran at 10 Hz all
-  the time before: a third of a robot process's executor rounds in an unrecorded 4v4 match ran
-  no callback but a timer's, each a wake of the process.)
+  kept, and once the endpoints are announced the tap's timer is cancelled: a request or a new
+  endpoint starts it again. (It ran at 10 Hz all the time before: a third of a robot process's
+  executor rounds in an unrecorded 4v4 match ran no callback but a timer's, each a wake of the
+  process.)
 
 Limits: a process killed by SIGKILL loses the messages it published since its last batch (at
 most :data:`PERIOD` in a process whose rounds come that often, as a match's all do; at most

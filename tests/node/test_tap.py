@@ -12,11 +12,12 @@ import signal
 import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from omni_msgs.msg import TapBatch
+from omni_msgs.msg import TapBatch, TapRequest
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String, UInt32
 
@@ -323,10 +324,6 @@ def test_a_late_renewal_drops_no_request_while_a_recorder_is_matched(ros: RosHar
     """A recorder's request not renewed for REQUEST_TIMEOUT lapses only once no recorder's
     batch reader is matched: a starved recorder (or process) is not a gone one. Before, the
     fault test lost a tick of the simulator's topics when the simulator stalled 2.1 s."""
-    import time
-
-    from omni_msgs.msg import TapRequest
-
     t = tap.Tap()
     t.attach(ros.io)
     t._on_request(TapRequest(recorder="late", topics=["/tap/late"]))
