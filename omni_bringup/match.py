@@ -47,6 +47,7 @@ import time
 from array import array
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -148,11 +149,76 @@ def _specs(plant: str, tasks: Sequence[Task], seed: int) -> list[Any]:
     return specs
 
 
+DOMAIN_CHECK = 3.0
+"""Wall seconds the runner listens on its domain for another match before it starts its own
+(:func:`match_on_domain`), when some DDS participant is there (:func:`domain_in_use`; on an
+empty domain it does not wait). Seen: a running 4v4 match's publishers found in 0.2-1.5 s, one
+idle publisher's in 0.1 s, or 2.3-2.7 s."""
+NAMES_WAIT = 1.0
+"""Wall seconds :func:`match_on_domain` waits for the names of the nodes it found publishing."""
+#: topics a match publishes: the simulator's, the referee's and the teams'
+_MATCH_TOPIC = re.compile(r"/(clock|sim/.+|referee/.+|(cyan|magenta)/.+)")
+
+
+def domain_in_use(domain_id: int) -> bool | None:
+    """Whether a UDP port of ``domain_id``'s range is bound on this host (and network
+    namespace): every DDS participant of the domain binds some, at 7400 + 250 ``domain_id``
+    + 10 + 2 ``participant`` for its discovery (the RTPS specification's port mapping, 9.6.1.1:
+    PB 7400, DG 250, PG 2, d1 10; the range is DG wide). Discovery on this stack's domains is
+    localhost only, so a match that shares the domain runs here. None when ``/proc/net/udp``
+    cannot be read."""
+    low = 7400 + 250 * domain_id
+    try:
+        lines = [line for name in ("/proc/net/udp", "/proc/net/udp6")
+                 for line in Path(name).read_text().splitlines()[1:]]
+    except OSError:
+        return None
+    for line in lines:
+        try:
+            port = int(line.split()[1].rpartition(":")[2], 16)
+        except (IndexError, ValueError):
+            continue
+        if low <= port < low + 250:
+            return True
+    return False
+
+
+def match_on_domain(node: Any, wait: float = DOMAIN_CHECK) -> list[str]:
+    """The publishers of a match's topics on ``node``'s domain that are not ``node``'s own,
+    as "topic (node)", sorted, after listening for them up to ``wait`` wall seconds (the first
+    ones found end the wait). Another match there would feed its clock, sensors and commands
+    to this one's processes and take theirs (seen: a match started beside a running one ended
+    at once, "49.6 s of sim time in 1 s", on the other's clock). Nodes that publish none of
+    them (a viewer, the ros2 command line's daemon) do not count."""
+    own = (node.get_namespace(), node.get_name())
+    deadline = time.monotonic() + wait
+    named: float | None = None  # once some are found: until when to wait for their names
+    while True:
+        found = [(topic, f"{info.node_namespace.rstrip('/')}/{info.node_name}")
+                 for topic, _ in node.get_topic_names_and_types() if _MATCH_TOPIC.fullmatch(topic)
+                 for info in node.get_publishers_info_by_topic(topic)
+                 if (info.node_namespace, info.node_name) != own]
+        # an endpoint can be seen before its participant's node names (rmw's "_UNKNOWN_")
+        unknown = any("_NODE_NAME_UNKNOWN_" in name for _, name in found)
+        now = time.monotonic()
+        if found and named is None:
+            named = now + NAMES_WAIT
+        if (named is not None and (not unknown or now >= named)) or \
+                (named is None and now >= deadline):
+            return sorted(f"{topic} ({'?' if '_NODE_NAME_UNKNOWN_' in name else name})"
+                          for topic, name in found)
+        time.sleep(0.05)
+
+
 def observer_node(domain_id: int, name: str = "match_observer") -> tuple[Any, Any, Any]:
     """The runner's own rclpy context on ``domain_id``, its node (``name``) and a lean
     executor spinning it: (context, node, executor). No rclpy signal handlers: the runner's own
     take SIGINT and SIGTERM (main, play), before the supervisor can see a node that stopped on
-    the same signal (seen: "cyan/central died")."""
+    the same signal (seen: "cyan/central died").
+
+    Raises RuntimeError, the context shut down, when another match publishes on the domain
+    (:func:`match_on_domain`, asked only when :func:`domain_in_use`): the runner starts no
+    process there."""
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
@@ -160,10 +226,18 @@ def observer_node(domain_id: int, name: str = "match_observer") -> tuple[Any, An
 
     from omni_runtime.executor import LeanExecutor
 
+    others = domain_in_use(domain_id) is not False  # before this process's own participant
     context = Context()
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
     node = Node(name, context=context)
+    busy = match_on_domain(node) if others else []
+    if busy:
+        node.destroy_node()
+        context.try_shutdown()
+        shown = ", ".join(busy[:3]) + (f" and {len(busy) - 3} more" if len(busy) > 3 else "")
+        raise RuntimeError(f"domain {domain_id} is in use by another match: {shown} publish "
+                           f"there; stop it, or give this one a free --domain-id")
     executor = LeanExecutor(context=context)
     executor.add_node(node)
     return context, node, executor
@@ -521,12 +595,17 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
                                 duration="full" if full else duration))], **groups}
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
+    context, node, executor = observer_node(domain_id)  # first: it refuses a busy domain
     bridge = None
     if foxglove is not None:
         from omni_bringup.foxglove import FoxgloveBridge
 
-        bridge = FoxgloveBridge(foxglove)
-    context, node, executor = observer_node(domain_id)
+        try:
+            bridge = FoxgloveBridge(foxglove)
+        except BaseException:
+            node.destroy_node()
+            context.try_shutdown()
+            raise
     executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
     seen = Observer(node, names, bridge, on_state)
     # lockstep: the pace is the CPU's, so SCHED_BATCH (launcher.Supervisor: measured there)
