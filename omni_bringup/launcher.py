@@ -39,7 +39,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -121,6 +121,26 @@ def _child_setup(launcher_pid: int, batch: bool) -> None:
         # Linux's; where it is refused or missing the process runs as it would without
         with contextlib.suppress(AttributeError, OSError):
             os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+
+
+def batch_this_thread() -> Callable[[], None]:
+    """Put the calling thread under SCHED_BATCH (:class:`Supervisor`), and with it every
+    thread it starts from now on (an rclpy context's DDS threads inherit it as they are made);
+    returns what puts the calling thread back under its policy of before. For the process that
+    watches a lockstep match (omni-match's runner): its DDS threads, woken by every ground
+    truth, preempted the simulator until they ran as its processes do. Instrumented (rclpy's
+    publish of ``/sim/ground_truth`` in the simulator, one 20 s match each, this machine's slow
+    hour): 955 us of wall time a tick against 150 us of CPU; 249 us with the runner under it."""
+    try:
+        before = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):  # not Linux, or refused: as it was
+        return lambda: None
+
+    def restore() -> None:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, *before)
+    return restore
 
 
 def _die_with_parent(launcher_pid: int) -> None:

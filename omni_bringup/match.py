@@ -558,7 +558,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
 
     from omni_msgs.msg import RefereeState
 
-    from omni_bringup.launcher import Supervisor, group_nodes
+    from omni_bringup.launcher import Supervisor, batch_this_thread, group_nodes
     from omni_bringup.match_stats import rotations_per_minute, summarize
     from omni_bringup.stack import robot_stack, sim_spec, team_stack
     from sim_bridge.world import default_robots
@@ -595,7 +595,15 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
                                 duration="full" if full else duration))], **groups}
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(env)
-    context, node, executor = observer_node(domain_id)  # first: it refuses a busy domain
+    # lockstep: the pace is the CPU's, so SCHED_BATCH for every process of the match, this
+    # one too (launcher.Supervisor, launcher.batch_this_thread: measured there)
+    lockstep = mode == "lockstep"
+    unbatch = batch_this_thread() if lockstep else lambda: None
+    try:
+        context, node, executor = observer_node(domain_id)  # first: it refuses a busy domain
+    except BaseException:
+        unbatch()
+        raise
     bridge = None
     if foxglove is not None:
         from omni_bringup.foxglove import FoxgloveBridge
@@ -605,12 +613,11 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         except BaseException:
             node.destroy_node()
             context.try_shutdown()
+            unbatch()
             raise
     executor.max_take = 1_000_000  # a round takes everything that arrived (OBSERVER_PERIOD)
     seen = Observer(node, names, bridge, on_state)
-    # lockstep: the pace is the CPU's, so SCHED_BATCH (launcher.Supervisor: measured there)
-    supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None,
-                            batch=mode == "lockstep")
+    supervisor = Supervisor(groups, env=env, restart=False, log=lambda m: None, batch=lockstep)
     bar = Progress(duration) if progress else None
     def cpu_now() -> float:
         return sum(u.ru_utime + u.ru_stime for u in (
@@ -669,6 +676,7 @@ def play(grouping: str, seed: int, domain_id: int, duration: float, timeout: flo
         context.try_shutdown()
         if bridge is not None:
             bridge.close()
+        unbatch()
     wall, played = time.monotonic() - wall0, playing()
     cpu = cpu_now() - cpu0  # every process of the match, the runner included
     timed_out = not interrupted and not ended() and seen.sim_time() < duration

@@ -227,6 +227,27 @@ def test_launcher_refuses_a_plan_and_a_board_together(tmp_path: Path) -> None:
         assert "omni-launch:" in proc.stderr
 
 
+def test_batch_this_thread_covers_the_threads_it_starts_and_is_undone() -> None:
+    from omni_bringup.launcher import batch_this_thread
+
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    seen: list[int] = []
+    restore = batch_this_thread()
+    try:
+        assert os.sched_getscheduler(0) == os.SCHED_BATCH
+        thread = threading.Thread(target=lambda: seen.append(os.sched_getscheduler(0)))
+        thread.start()
+        thread.join()
+    finally:
+        restore()
+    assert seen == [os.SCHED_BATCH]  # a thread made meanwhile (as DDS's are) inherits it
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    late = threading.Thread(target=lambda: seen.append(os.sched_getscheduler(0)))
+    late.start()
+    late.join()
+    assert seen == [os.SCHED_BATCH, os.SCHED_OTHER]
+
+
 @pytest.mark.parametrize("batch", [True, False])
 def test_supervisor_runs_its_processes_under_sched_batch_on_request(
         ros: RosHarness, batch: bool) -> None:
