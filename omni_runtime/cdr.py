@@ -1,7 +1,7 @@
 """CDR by hand for the busiest messages: the simulator's sensor messages built as bytes, and
 JointState, MotorVoltages, LocalWorld and TeamWorldModel read from their bytes (the last three
-also written, and a robot's Odometry, PoseWithCovarianceStamped and VisionObservations:
-:func:`writer`).
+also written, and a robot's Odometry, PoseWithCovarianceStamped, VisionObservations,
+MotionStatus and KickerState, and DiagnosticArray: :func:`writer`).
 
 Each tick every robot's odometry takes a ``sensor_msgs/JointState`` from the simulator (or the
 motor board), and the simulator takes a ``omni_msgs/MotorVoltages`` from every robot's control:
@@ -57,6 +57,7 @@ __all__ = ["CdrError", "image_head", "joint_state", "joint_state_head", "local_w
 _PLAIN_LE = b"\x00\x01\x00\x00"
 """Encapsulation header of a serialized message: plain CDR, little endian (as rmw_fastrtps)."""
 _U32 = struct.Struct("<I")
+_PAD = (b"", b"\0", b"\0\0", b"\0\0\0")  # the padding to a 4-byte boundary, by its length
 _STAMP = struct.Struct("<iI")
 
 
@@ -85,6 +86,11 @@ _WORLD_OBJECT = _layouts("B I 10d f i I")
 _GOAL_OBSERVATION = _layouts("B 4d ? ? f")
 _FLAG_OBSERVATION = _layouts("B B 2d ? f f")
 _OBJECT_OBSERVATION = _layouts("B 2d ? f f")
+# omni_msgs/MotionStatus after its header: goal_id u32, status u8, distance and heading error,
+# the reference Waypoint (x, y, theta, t)
+_MOTION_STATUS = _layouts("I B 6d")
+# omni_msgs/KickerHead: angle f64, charged bool, charge f32, ball_present and handler_on bool
+_KICKER_HEAD = _layouts("d ? f ? ?")
 _POSE_TWIST = struct.Struct("<49df")  # pose (7 f64), covariance (36), twist (6), a f32
 _ROBOT_STATE = struct.Struct("<6df2B2xiI")  # after the name, 8-aligned: the rest of a RobotState
 
@@ -107,11 +113,18 @@ class _Writer:
         return self.add(b"\0" * (-self.size % n))
 
     def u32(self, value: int) -> _Writer:
-        return self.align(4).add(_U32.pack(value))
+        pad = -self.size % 4
+        self.parts.append(_PAD[pad] + _U32.pack(value))
+        self.size += pad + 4
+        return self
 
     def string(self, text: str) -> _Writer:
-        data = text.encode() + b"\0"
-        return self.u32(len(data)).add(data)
+        """(One part per string, not three: a DiagnosticArray is some twenty strings.)"""
+        data = text.encode()
+        pad, n = -self.size % 4, len(data) + 1
+        self.parts.append(b"".join((_PAD[pad], _U32.pack(n), data, b"\0")))
+        self.size += pad + 4 + n
+        return self
 
     def pack(self, layout: struct.Struct, *values: Any) -> _Writer:
         """``values`` as ``layout``, which starts here (its own padding included)."""
@@ -448,6 +461,35 @@ def _write_vision_observations(msg: Any) -> bytes:
     return w.bytes()
 
 
+def _write_motion_status(msg: Any) -> bytes:
+    r = msg.reference
+    w = _Writer().header(msg.header)
+    w.pack(_MOTION_STATUS[w.size % 8], msg.goal_id, msg.status, msg.distance_to_goal,
+           msg.heading_error, r.x, r.y, r.theta, r.t)
+    return w.string(msg.message).bytes()
+
+
+def _write_kicker_state(msg: Any) -> bytes:
+    w = _Writer().header(msg.header)
+    heads = msg.heads
+    if len(heads) != 3:  # rosidl checks it when the list is set, not on an append to it
+        raise TypeError(f"KickerState.heads holds {len(heads)} heads, not 3")
+    for k in heads:
+        w.pack(_KICKER_HEAD[w.size % 8], k.angle, k.charged, k.charge, k.ball_present,
+               k.handler_on)
+    return w.add(_U8.pack(msg.ball_head)).u32(msg.kicks).u32(msg.last_request_id).bytes()
+
+
+def _write_diagnostic_array(msg: Any) -> bytes:
+    w = _Writer().header(msg.header).u32(len(msg.status))
+    for st in msg.status:
+        w.add(st.level).string(st.name).string(st.message).string(st.hardware_id)
+        w.u32(len(st.values))
+        for kv in st.values:
+            w.string(kv.key).string(kv.value)
+    return w.bytes()
+
+
 _POSE = struct.Struct("<7d")  # position, orientation (after them: a covariance's 36 f64)
 _TWIST = struct.Struct("<6d")  # linear, angular
 _TWIST_CONFIDENCE = struct.Struct("<6df")  # a LocalWorld's velocity and pose confidence
@@ -460,6 +502,9 @@ _WRITERS: dict[str, Any] = {
     "geometry_msgs.msg._pose_with_covariance_stamped": _write_pose_with_covariance_stamped,
     "nav_msgs.msg._odometry": _write_odometry,
     "omni_msgs.msg._vision_observations": _write_vision_observations,
+    "omni_msgs.msg._motion_status": _write_motion_status,
+    "omni_msgs.msg._kicker_state": _write_kicker_state,
+    "diagnostic_msgs.msg._diagnostic_array": _write_diagnostic_array,
 }
 
 
@@ -470,11 +515,18 @@ def writer(msg_type: Any) -> Callable[[Any], bytes] | None:
     The types: MotorVoltages, LocalWorld and TeamWorldModel, which go to other processes; and
     what only a recorder's tap or a process of their own serializes: a robot's 100 Hz
     ``nav_msgs/Odometry`` and ``geometry_msgs/PoseWithCovarianceStamped`` and its 30 Hz
-    ``omni_msgs/VisionObservations``. rclpy's ``serialize_message`` builds its C message field
+    ``omni_msgs/VisionObservations``; and what a recorder's taps serialize of the rest, at a
+    lower rate: control's ``omni_msgs/MotionStatus``, the ``omni_msgs/KickerState`` of the
+    simulator and the kicker, and every node's ``diagnostic_msgs/DiagnosticArray`` (once a
+    second, some twenty strings). rclpy's ``serialize_message`` builds its C message field
     by field first; warm, this machine, rclpy's against these: LocalWorld with 9 obstacles 42 /
     20 us, TeamWorldModel 20 / 11, MotorVoltages 4.3 / 1.0, Odometry 10.8 / 2.9,
     PoseWithCovarianceStamped 6.9 / 1.7, VisionObservations (1 goal, 2 flags, 4 objects) 13.2
-    / 7.5. The fixed float64 arrays (covariances, voltages) go in as their numpy bytes and the
+    / 7.5; MotionStatus 5.3 / 2.3, KickerState 6.9 / 3.3, DiagnosticArray (one status, 8
+    values) 10.7 / 7.7. Cold, in a recorded 20 s match's taps (all the flushes of the 11
+    processes, per message): by rclpy MotionStatus 82, KickerState 86, DiagnosticArray 90 us
+    where Odometry took 14.7 here; by these, in another hour where Odometry took 9.6, 15, 21
+    and 28 us. The fixed float64 arrays (covariances, voltages) go in as their numpy bytes and the
     strings after a header's stamp as bytes built once per set of names (:func:`_texts`): with
     both packed value by value, as before, the same run gave MotorVoltages 2.3, Odometry 5.7,
     PoseWithCovarianceStamped 3.7 us. A value these writers cannot pack (an integer out of its

@@ -1,5 +1,6 @@
 """omni_runtime.cdr reads what rclpy writes: JointState, MotorVoltages, LocalWorld and
-TeamWorldModel from their bytes, and the same from the messages themselves."""
+TeamWorldModel from their bytes, and the same from the messages themselves; and what it writes
+(those with a writer here) rclpy reads as it reads its own."""
 
 from __future__ import annotations
 
@@ -7,12 +8,16 @@ from typing import Any
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from omni_msgs.msg import (
     FlagObservation,
     GoalObservation,
+    KickerHead,
+    KickerState,
     LocalWorld,
+    MotionStatus,
     MotorVoltages,
     ObjectObservation,
     RobotState,
@@ -174,6 +179,36 @@ def _observations(rng: np.random.Generator) -> VisionObservations:
     return m
 
 
+def _motion_status(rng: np.random.Generator) -> MotionStatus:
+    m = MotionStatus(goal_id=int(rng.integers(0, 2**32)), status=int(rng.integers(0, 256)),
+                     message=_text(rng) * int(rng.integers(0, 3)))
+    m.header.stamp.sec, m.header.frame_id = int(rng.integers(-2**31, 2**31)), _text(rng)
+    m.distance_to_goal, m.heading_error, m.reference.x, m.reference.y, m.reference.theta, \
+        m.reference.t = (float(v) for v in rng.normal(0, 3, 6))
+    return m
+
+
+def _kicker_state(rng: np.random.Generator) -> KickerState:
+    m = KickerState(ball_head=int(rng.integers(0, 256)), kicks=int(rng.integers(0, 2**32)),
+                    last_request_id=int(rng.integers(0, 2**32)))
+    m.header.stamp.nanosec, m.header.frame_id = int(rng.integers(0, 10**9)), _text(rng)
+    m.heads = [KickerHead(angle=float(rng.normal()), charged=bool(rng.random() < 0.5),
+                          charge=float(rng.random()), ball_present=bool(rng.random() < 0.5),
+                          handler_on=bool(rng.random() < 0.5)) for _ in range(3)]
+    return m
+
+
+def _diagnostics(rng: np.random.Generator) -> DiagnosticArray:
+    m = DiagnosticArray()
+    m.header.stamp.sec, m.header.frame_id = int(rng.integers(0, 2**31)), _text(rng)
+    for _ in range(int(rng.integers(0, 4))):
+        m.status.append(DiagnosticStatus(
+            level=bytes([int(rng.integers(0, 4))]), name=_text(rng), message=_text(rng),
+            hardware_id=_text(rng), values=[KeyValue(key=_text(rng), value=_text(rng))
+                                            for _ in range(int(rng.integers(0, 12)))]))
+    return m
+
+
 def _same_fields(view: Any, msg: Any, path: str = "msg") -> None:
     """Every field of ``msg`` (a message as rclpy reads it) is in ``view`` under its name with
     the same value; sequences and arrays element by element."""
@@ -274,7 +309,10 @@ def test_another_encapsulation_goes_to_rclpy() -> None:
                                             (_team_world_model, TeamWorldModel),
                                             (_odometry, Odometry),
                                             (_pose_stamped, PoseWithCovarianceStamped),
-                                            (_observations, VisionObservations)])
+                                            (_observations, VisionObservations),
+                                            (_motion_status, MotionStatus),
+                                            (_kicker_state, KickerState),
+                                            (_diagnostics, DiagnosticArray)])
 def test_messages_written_here_read_back_as_rclpy_wrote_them(make: Any,
                                                                   msg_type: Any) -> None:
     rng = np.random.default_rng(9)
