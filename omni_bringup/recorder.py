@@ -172,6 +172,16 @@ def recorder_command(path: str | Path, **params: Any) -> list[str]:
     return cmd
 
 
+LOOK_BACKOFF = 8
+"""A look at the graph that finds no new topic doubles the time to the next one, up to this many
+times ``discovery_period`` (4 s at the default 0.5 s); one that finds one, or a tap's new
+endpoints, brings it back to ``discovery_period``. A look is the graph's topic list and the
+publishers of each topic not recorded yet: 3-5 ms of the recorder's main thread in a 4v4
+match, two a second for nothing once the match's topics are all recorded (about a sixth of
+that thread's work, py-spy). A publisher that is not a tap's (a team's own node) joining a
+running match is found within 4 s instead of 0.5 s."""
+
+
 class RecorderNode(OmniNode):
     """Subscribes raw to the topics to record, or takes them from the taps, and writes them
     into ``path`` (module docstring)."""
@@ -251,8 +261,9 @@ class RecorderNode(OmniNode):
         self._subs: list[Any] = []
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._taps = _Taps(self) if p["tap"] else None
-        self._discover_timer = self.create_timer(p["discovery_period"], self.discover,
-                                                 clock=steady)
+        #: seconds to the next look at the graph (discovery_period, more while nothing new)
+        self.look_period = p["discovery_period"]
+        self._discover_timer = self.create_timer(self.look_period, self.discover, clock=steady)
         self.create_timer(min(0.25, p["flush_period"] / 2.0), self.writer.maybe_flush,
                           clock=steady)
         self.discover()
@@ -309,18 +320,21 @@ class RecorderNode(OmniNode):
 
     def discover(self) -> None:
         """Record every new topic to record that has a publisher: from the taps when they
-        serve every publisher of it, else by subscribing to it (module docstring)."""
+        serve every publisher of it, else by subscribing to it (module docstring); then pace
+        the looks (:meth:`look_often`, :data:`LOOK_BACKOFF`)."""
         if self.writer.closed:
             return
         taps = self._taps
         if taps is not None:
             taps.new_look()
+        news = False  # a topic recorded, or one waiting for its tap
         for topic, types in self.get_topic_names_and_types():
             if topic in self.recorded or topic.startswith(_OWN) or not self.wants(topic):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
                 continue  # only subscribers so far: no offered QoS to match yet
+            news = True
             from_taps = False
             if taps is not None:
                 verdict = taps.decide(topic, infos)
@@ -351,6 +365,20 @@ class RecorderNode(OmniNode):
             matches = matching.for_context(self.context)
             if matches is not None:  # a lockstep start waits while a topic is undecided
                 matches.set_pending(self.get_fully_qualified_name(), bool(taps.first_seen))
+        base = self.params["discovery_period"]
+        self._pace(base if news else min(2.0 * self.look_period, LOOK_BACKOFF * base))
+
+    def look_often(self) -> None:
+        """Look at the graph again within ``discovery_period``, and so on until a look finds
+        nothing new (a tap's new endpoints: a process of the stack has come or changed)."""
+        if self.look_period != self.params["discovery_period"]:
+            self._pace(self.params["discovery_period"])
+            self._discover_timer.reset()  # a shorter period counts from the next call only
+
+    def _pace(self, period: float) -> None:
+        if period != self.look_period:
+            self.look_period = period
+            self._discover_timer.timer_period_ns = int(period * 1e9)
 
     def subscribe(self, topic: str, type_name: str, offered: Sequence[Mapping[str, Any]],
                   cid: int) -> None:
@@ -658,6 +686,7 @@ class _Taps:
                                      {str(n) for n in msg.nodes}, {str(n) for n in msg.pending})
         if self.first_seen and self._soon.is_canceled():
             self._soon.reset()  # topics waiting for these endpoints
+        self.node.look_often()
 
     def on_batch(self, msg: Any) -> None:
         """The messages of one batch on tapped topics into the file."""

@@ -7,6 +7,7 @@ starts. The recorder is ``omni-node recorder`` in a subprocess, as in a match.
 
 from __future__ import annotations
 
+import itertools
 import json
 import signal
 import subprocess
@@ -198,3 +199,34 @@ def test_a_bad_parameter_is_refused_with_a_clear_error(tmp_path: Path, ros: RosH
                               cwd=ROOT, capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2, proc.stderr
         assert text in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_the_looks_at_the_graph_slow_down_while_nothing_is_new(ros: RosHarness,
+                                                               tmp_path: Path) -> None:
+    from std_msgs.msg import String
+
+    from omni_bringup.recorder import LOOK_BACKOFF, RecorderNode
+
+    base = 0.05
+    rec = ros.add_node(RecorderNode, "recorder", parameter_overrides={
+        "path": str(tmp_path / "looks.mcap"), "discovery_period": base, "tap": False})
+    seen: list[float] = []
+
+    def backed_off() -> bool:
+        seen.append(rec.look_period)
+        return rec.look_period == LOOK_BACKOFF * base
+
+    ros.spin_until(backed_off, timeout=20.0, what="the looks backed off to their longest period")
+    assert seen[0] <= 2 * base  # from discovery_period, doubling (never past the cap)
+    assert all(b in (a, 2 * a, LOOK_BACKOFF * base) for a, b in itertools.pairwise(seen))
+
+    pub = ros.publisher(String, "/late_topic", qos.STATE)  # a new publisher joins
+    ros.spin_until(lambda: "/late_topic" in rec.recorded, timeout=20.0,
+                   what="the late topic recorded")
+    assert rec.look_period == base  # the look that found it: back to discovery_period
+    ros.wait_for_subscribers(pub)
+    pub.publish(String(data="late"))
+    ros.spin_for(1.0)  # the recorder takes in rounds (batch_period)
+    ros.remove_node(rec)
+    counts = {t.topic: t.count for t in mcap_io.read_info(tmp_path / "looks.mcap").topics}
+    assert counts.get("/late_topic") == 1
