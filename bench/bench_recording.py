@@ -227,7 +227,8 @@ class _Pauser:
         from omni_bringup.match import observer_node
 
         self._request = Trigger.Request()
-        self._context, self._node, self._executor = observer_node(domain_id, "bench_pauser")
+        self._context, self._node, self._executor = observer_node(domain_id, "bench_pauser",
+                                                                    alone=False)
         self._clients = {paused: self._node.create_client(Trigger, f"{recorder}/{name}")
                          for paused, name in ((True, "pause"), (False, "resume"))}
         self._queue: queue.Queue[tuple[bool, float] | None] = queue.Queue()

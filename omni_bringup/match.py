@@ -210,15 +210,17 @@ def match_on_domain(node: Any, wait: float = DOMAIN_CHECK) -> list[str]:
         time.sleep(0.05)
 
 
-def observer_node(domain_id: int, name: str = "match_observer") -> tuple[Any, Any, Any]:
+def observer_node(domain_id: int, name: str = "match_observer", *,
+                  alone: bool = True) -> tuple[Any, Any, Any]:
     """The runner's own rclpy context on ``domain_id``, its node (``name``) and a lean
     executor spinning it: (context, node, executor). No rclpy signal handlers: the runner's own
     take SIGINT and SIGTERM (main, play), before the supervisor can see a node that stopped on
     the same signal (seen: "cyan/central died").
 
-    Raises RuntimeError, the context shut down, when another match publishes on the domain
-    (:func:`match_on_domain`, asked only when :func:`domain_in_use`): the runner starts no
-    process there."""
+    With ``alone`` (a runner that starts a match) it raises RuntimeError, the context shut
+    down, when another match publishes on the domain (:func:`match_on_domain`, asked only when
+    :func:`domain_in_use`): the runner starts no process there. Without, it joins whatever
+    runs there (a bench's second node beside the match it watches)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
@@ -226,7 +228,7 @@ def observer_node(domain_id: int, name: str = "match_observer") -> tuple[Any, An
 
     from omni_runtime.executor import LeanExecutor
 
-    others = domain_in_use(domain_id) is not False  # before this process's own participant
+    others = alone and domain_in_use(domain_id) is not False  # before this process's own
     context = Context()
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)

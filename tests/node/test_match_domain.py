@@ -44,6 +44,14 @@ def test_a_domain_where_a_match_publishes_is_refused_before_any_process_starts(
     assert not out.exists() or not any(out.iterdir())
     assert ros.io.count_subscribers("/cyan/r1/motor_voltages") == 0  # no simulator joined
 
+    # a second node that watches the match there (a bench's) joins it on request
+    context, node, _executor = match.observer_node(ros.domain_id, "watcher", alone=False)
+    try:
+        assert node.get_name() == "watcher"
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+
 
 def test_a_domain_is_in_use_while_a_participant_of_it_lives() -> None:
     first = RosHarness()
