@@ -154,3 +154,31 @@ def test_ctrl_c_ends_a_match_with_the_summary_of_what_was_played(tmp_path):
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics is not None
     assert summary.statistics.message_count > 0
+
+
+@pytest.mark.timeout(620)
+def test_a_single_process_lockstep_match_repeats_message_for_message(tmp_path):
+    """Same seed, one process: the two recordings hold the same messages, topic by topic
+    (omni-replay diff pairs them by stamp and compares every field)."""
+    files = []
+    for run in ("a", "b"):
+        path = tmp_path / f"{run}.mcap"
+        proc = omni_match("--grouping", "single", "--duration", "5", "--seed", "2",
+                          "--record", str(path), "--out", str(tmp_path / run),
+                          "--domain-id", str(domain_for_test()), "--timeout", "560")
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        files.append(str(path))
+    diff = subprocess.run([sys.executable, "-m", "omni_bringup.replay", "diff", *files,
+                           "--json"], capture_output=True, text=True, timeout=300, env=ENV,
+                          cwd=ROOT)
+    assert diff.returncode == 0, diff.stdout[-3000:] + diff.stderr[-2000:]
+    report = json.loads(diff.stdout)
+    topics = {t["topic"]: t for t in report["topics"]}
+    # the whole stack is in it: the robots' chains, the role layer, the referee
+    for topic in ("/cyan/r2/motor_voltages", "/magenta/r3/motion_goal", "/cyan/team_world_model",
+                  "/magenta/role_assignment", "/referee/state", "/sim/ground_truth"):
+        assert topics[topic]["compared"] > 0, topic
+    assert report["same"] and report["first"] is None
+    parted = [t for t in topics.values() if t["max_diff"] != 0.0 or t["first_divergence"]
+              or t["recorded"] != t["rerun"]]
+    assert not parted, parted
