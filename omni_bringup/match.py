@@ -166,7 +166,8 @@ def domain_in_use(domain_id: int) -> bool | None:
     + 10 + 2 ``participant`` for its discovery (the RTPS specification's port mapping, 9.6.1.1:
     PB 7400, DG 250, PG 2, d1 10; the range is DG wide). Discovery on this stack's domains is
     localhost only, so a match that shares the domain runs here. None when ``/proc/net/udp``
-    cannot be read."""
+    cannot be read (then :func:`observer_node` listens for a match all the same). Not seen: a
+    participant whose Fast DDS profile has no UDP transport at all, which binds no port."""
     low = 7400 + 250 * domain_id
     try:
         lines = [line for name in ("/proc/net/udp", "/proc/net/udp6")
