@@ -644,7 +644,12 @@ def diff_recordings(a: str, b: str, topics: Sequence[str] | None = None,
                     tolerance: float = 1e-9) -> list[TopicDiff]:
     """Every topic of either recording (or ``topics``) compared: decoded messages paired by
     header stamp (module docstring). A topic whose type differs, or cannot be imported,
-    differs as a whole."""
+    differs as a whole. A topic whose messages are the same bytes in the same order is the
+    same without decoding them: two 30 s single-process matches (108 topics, all the same, 104
+    of them byte for byte) took 28.3 s to compare before, 3.0 s with it. rclpy leaves its
+    padding bytes as they were in memory, so a topic it serialized may differ in bytes and not
+    in values (there: the role statuses and kick aims): those are decoded and compared field by
+    field, as are all topics that differ."""
     from rclpy.serialization import deserialize_message
 
     from omni_bringup.recorder import message_class
@@ -659,6 +664,10 @@ def diff_recordings(a: str, b: str, topics: Sequence[str] | None = None,
             why = f"types {type_a or '-'} and {type_b or '-'}" if cls is not None else \
                 f"type {type_a or type_b} cannot be imported"
             diffs.append(TopicDiff(topic, len(data_a), len(data_b), first_divergence=why))
+            continue
+        if data_a == data_b:  # byte for byte (this stack's writers pad with zeros): no decoding
+            diffs.append(TopicDiff(topic, len(data_a), len(data_b), compared=len(data_a),
+                                   first_key=None))
             continue
         keyed = [[(_stamp_key(cls, m, i), m) for i, m in
                   enumerate(deserialize_message(d, cls) for d in data)]

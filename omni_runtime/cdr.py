@@ -1,7 +1,7 @@
 """CDR by hand for the busiest messages: the simulator's sensor messages built as bytes, and
 JointState, MotorVoltages, LocalWorld and TeamWorldModel read from their bytes (the last three
 also written, and a robot's Odometry, PoseWithCovarianceStamped, VisionObservations,
-MotionStatus and KickerState, and DiagnosticArray: :func:`writer`).
+MotionStatus and KickerState, DiagnosticArray, JointState and GroundTruth: :func:`writer`).
 
 Each tick every robot's odometry takes a ``sensor_msgs/JointState`` from the simulator (or the
 motor board), and the simulator takes a ``omni_msgs/MotorVoltages`` from every robot's control:
@@ -57,6 +57,7 @@ __all__ = ["CdrError", "image_head", "joint_state", "joint_state_head", "local_w
 _PLAIN_LE = b"\x00\x01\x00\x00"
 """Encapsulation header of a serialized message: plain CDR, little endian (as rmw_fastrtps)."""
 _U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
 _PAD = (b"", b"\0", b"\0\0", b"\0\0\0")  # the padding to a 4-byte boundary, by its length
 _STAMP = struct.Struct("<iI")
 
@@ -490,6 +491,28 @@ def _write_diagnostic_array(msg: Any) -> bytes:
     return w.bytes()
 
 
+def _write_joint_state(msg: Any) -> bytes:
+    h = msg.header
+    w = _Writer(8).string(h.frame_id).u32(len(msg.name))
+    for name in msg.name:
+        w.string(name)
+    for values in (msg.position, msg.velocity, msg.effort):
+        n = len(values)
+        w.u32(n)
+        if n:
+            w.align(8).add(_doubles(values, n))
+    return _stamp(h) + w.bytes()
+
+
+def _write_ground_truth(msg: Any) -> bytes:
+    w = _Writer().header(msg.header).align(8).add(_U64.pack(msg.tick)).u32(len(msg.robots))
+    for r in msg.robots:
+        w.string(r.team).string(r.robot).align(8).pack(_TWIST, r.x, r.y, r.theta, r.vx, r.vy,
+                                                       r.omega)
+    p, v = msg.ball_position, msg.ball_velocity
+    return w.align(8).pack(_TWIST, p.x, p.y, p.z, v.x, v.y, v.z).bytes()
+
+
 _POSE = struct.Struct("<7d")  # position, orientation (after them: a covariance's 36 f64)
 _TWIST = struct.Struct("<6d")  # linear, angular
 _TWIST_CONFIDENCE = struct.Struct("<6df")  # a LocalWorld's velocity and pose confidence
@@ -505,6 +528,8 @@ _WRITERS: dict[str, Any] = {
     "omni_msgs.msg._motion_status": _write_motion_status,
     "omni_msgs.msg._kicker_state": _write_kicker_state,
     "diagnostic_msgs.msg._diagnostic_array": _write_diagnostic_array,
+    "sensor_msgs.msg._joint_state": _write_joint_state,
+    "omni_msgs.msg._ground_truth": _write_ground_truth,
 }
 
 
@@ -512,26 +537,30 @@ _WRITERS: dict[str, Any] = {
 def writer(msg_type: Any) -> Callable[[Any], bytes] | None:
     """How this module writes messages of ``msg_type`` as CDR bytes, or None.
 
-    The types: MotorVoltages, LocalWorld and TeamWorldModel, which go to other processes; and
-    what only a recorder's tap or a process of their own serializes: a robot's 100 Hz
+    The types: MotorVoltages, LocalWorld and TeamWorldModel, which go to other processes; and what
+    only a recorder's tap or a process of their own serializes: a robot's 100 Hz
     ``nav_msgs/Odometry`` and ``geometry_msgs/PoseWithCovarianceStamped`` and its 30 Hz
-    ``omni_msgs/VisionObservations``; and what a recorder's taps serialize of the rest, at a
-    lower rate: control's ``omni_msgs/MotionStatus``, the ``omni_msgs/KickerState`` of the
-    simulator and the kicker, and every node's ``diagnostic_msgs/DiagnosticArray`` (once a
-    second, some twenty strings). rclpy's ``serialize_message`` builds its C message field
-    by field first; warm, this machine, rclpy's against these: LocalWorld with 9 obstacles 42 /
-    20 us, TeamWorldModel 20 / 11, MotorVoltages 4.3 / 1.0, Odometry 10.8 / 2.9,
-    PoseWithCovarianceStamped 6.9 / 1.7, VisionObservations (1 goal, 2 flags, 4 objects) 13.2
-    / 7.5; MotionStatus 5.3 / 2.3, KickerState 6.9 / 3.3, DiagnosticArray (one status, 8
-    values) 10.7 / 7.7. Cold, in a recorded 20 s match's taps (all the flushes of the 11
-    processes, per message): by rclpy MotionStatus 82, KickerState 86, DiagnosticArray 90 us
-    where Odometry took 14.7 here; by these, in another hour where Odometry took 9.6, 15, 21
-    and 28 us. The fixed float64 arrays (covariances, voltages) go in as their numpy bytes and the
-    strings after a header's stamp as bytes built once per set of names (:func:`_texts`): with
-    both packed value by value, as before, the same run gave MotorVoltages 2.3, Odometry 5.7,
-    PoseWithCovarianceStamped 3.7 us. A value these writers cannot pack (an integer out of its
-    field's range, a fixed array of another length) goes to rclpy, whose conversion
-    says what is wrong with it."""
+    ``omni_msgs/VisionObservations``; and what a recorder's taps serialize of the rest, at a lower
+    rate: control's ``omni_msgs/MotionStatus``, the ``omni_msgs/KickerState`` of the simulator and
+    the kicker, and every node's ``diagnostic_msgs/DiagnosticArray`` (once a second, some twenty
+    strings); and the simulator's ``omni_msgs/GroundTruth`` (100 Hz, to the match's runner) and
+    ``sensor_msgs/JointState`` where it is a message (one process: the tap serializes it; a motor
+    board's driver). Where this module writes a message its padding is zeros, where rclpy's is
+    whatever was in memory: the same run records the same bytes, which ``omni-replay diff`` compares
+    without decoding. rclpy's ``serialize_message`` builds its C message field by field first; warm,
+    this machine, rclpy's against these: LocalWorld with 9 obstacles 42 / 20 us, TeamWorldModel 20 /
+    11, MotorVoltages 4.3 / 1.0, Odometry 10.8 / 2.9, PoseWithCovarianceStamped 6.9 / 1.7,
+    VisionObservations (1 goal, 2 flags, 4 objects) 13.2 / 7.5; MotionStatus 5.3 / 2.3, KickerState
+    6.9 / 3.3, DiagnosticArray (one status, 8 values) 10.7 / 7.7, JointState (3 wheels) 23.7 / 8.2,
+    GroundTruth (8 robots) 17.0 / 13.9 (another, slower hour). Cold, in a recorded 20 s match's taps
+    (all the flushes of the 11 processes, per message): by rclpy MotionStatus 82, KickerState 86,
+    DiagnosticArray 90 us where Odometry took 14.7 here; by these, in another hour where Odometry
+    took 9.6, 15, 21 and 28 us. The fixed float64 arrays (covariances, voltages) go in as their
+    numpy bytes and the strings after a header's stamp as bytes built once per set of names
+    (:func:`_texts`): with both packed value by value, as before, the same run gave MotorVoltages
+    2.3, Odometry 5.7, PoseWithCovarianceStamped 3.7 us. A value these writers cannot pack (an
+    integer out of its field's range, a fixed array of another length) goes to rclpy, whose
+    conversion says what is wrong with it."""
     write = _WRITERS.get(msg_type.__module__)
     if write is None:
         return None

@@ -14,6 +14,8 @@ from nav_msgs.msg import Odometry
 from omni_msgs.msg import (
     FlagObservation,
     GoalObservation,
+    GroundTruth,
+    GroundTruthRobot,
     KickerHead,
     KickerState,
     LocalWorld,
@@ -27,6 +29,7 @@ from omni_msgs.msg import (
 )
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from omni_runtime import cdr
 
@@ -209,6 +212,18 @@ def _diagnostics(rng: np.random.Generator) -> DiagnosticArray:
     return m
 
 
+def _ground_truth(rng: np.random.Generator) -> GroundTruth:
+    m = GroundTruth(tick=int(rng.integers(0, 2**63)))
+    m.header.stamp.sec, m.header.frame_id = int(rng.integers(0, 2**31)), _text(rng)
+    for _ in range(int(rng.integers(0, 9))):
+        x, y, th, vx, vy, w = (float(v) for v in rng.normal(0, 3, 6))
+        m.robots.append(GroundTruthRobot(team=_text(rng), robot=_text(rng), x=x, y=y, theta=th,
+                                         vx=vx, vy=vy, omega=w))
+    p, v = m.ball_position, m.ball_velocity
+    p.x, p.y, p.z, v.x, v.y, v.z = (float(v) for v in rng.normal(0, 2, 6))
+    return m
+
+
 def _same_fields(view: Any, msg: Any, path: str = "msg") -> None:
     """Every field of ``msg`` (a message as rclpy reads it) is in ``view`` under its name with
     the same value; sequences and arrays element by element."""
@@ -312,7 +327,9 @@ def test_another_encapsulation_goes_to_rclpy() -> None:
                                             (_observations, VisionObservations),
                                             (_motion_status, MotionStatus),
                                             (_kicker_state, KickerState),
-                                            (_diagnostics, DiagnosticArray)])
+                                            (_diagnostics, DiagnosticArray),
+                                            (_joint_state, JointState),
+                                            (_ground_truth, GroundTruth)])
 def test_messages_written_here_read_back_as_rclpy_wrote_them(make: Any,
                                                                   msg_type: Any) -> None:
     rng = np.random.default_rng(9)
@@ -337,9 +354,9 @@ def test_voltages_written_here_and_what_cannot_be_written_goes_to_rclpy() -> Non
     got = deserialize_message(cdr.serialize(m), LocalWorld)
     assert got == deserialize_message(serialize_message(m), LocalWorld)
     assert got.ball.kind == 300 % 256
-    assert cdr.writer(JointState) is None  # every other type: rclpy's
-    js = JointState(name=["a"], position=[1.0])
-    assert deserialize_message(cdr.serialize(js), JointState) == js
+    assert cdr.writer(String) is None  # every other type: rclpy's
+    text = String(data="a")
+    assert deserialize_message(cdr.serialize(text), String) == text
 
 
 def test_a_covariance_not_kept_as_36_doubles_is_written_row_major() -> None:

@@ -97,3 +97,42 @@ def test_a_file_that_is_no_recording_is_a_one_line_error(
     assert replay.main(["diff", str(a), str(junk)]) == 1
     err = capsys.readouterr().err
     assert err.startswith("omni-replay: error:") and "Traceback" not in err
+
+
+def test_equal_bytes_are_not_decoded_and_other_padding_is_no_difference(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import rclpy.serialization
+    from omni_msgs.msg import MotionStatus
+
+    from omni_runtime import cdr
+
+    decoded: list[type] = []
+    real = rclpy.serialization.deserialize_message
+
+    def counting(data: bytes, cls: type) -> object:
+        decoded.append(cls)
+        return real(data, cls)
+
+    monkeypatch.setattr(rclpy.serialization, "deserialize_message", counting)
+    odom = [_odometry(k) for k in range(20)]
+    a = _write(tmp_path / "a.mcap", odom, [1, 2])
+    b = _write(tmp_path / "b.mcap", odom, [1, 2], shift=5)
+    assert all(d.same(0.0) for d in replay.diff_recordings(str(a), str(b)))
+    assert decoded == []  # the same bytes on both topics: nothing decoded
+
+    # the same values with other padding bytes (rclpy leaves them as memory was): decoded, same
+    status = MotionStatus(goal_id=3, status=2, distance_to_goal=1.5)
+    status.header.frame_id = "f"
+    zeros = cdr.serialize(status)
+    assert zeros[25:28] == b"\0\0\0"  # the padding between status (u8) and distance (f64)
+    junk = zeros[:25] + b"\xaa\xbb\xcc" + zeros[28:]
+    files = []
+    for name, data in (("c", zeros), ("d", junk)):
+        writer = mcap_io.McapWriter(tmp_path / f"{name}.mcap")
+        writer.write(writer.channel("/r1/motion_status", "omni_msgs/msg/MotionStatus", QOS),
+                     data, 1_000)
+        writer.close()
+        files.append(str(tmp_path / f"{name}.mcap"))
+    (d,) = replay.diff_recordings(files[0], files[1])
+    assert d.same(0.0) and d.compared == 1
+    assert decoded == [MotionStatus, MotionStatus]
