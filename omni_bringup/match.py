@@ -886,7 +886,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         choices=TABLES, help="magenta's role table")
     parser.add_argument("--grouping", default="per-robot",
                         choices=GROUPINGS,
-                        help="processes: one per robot, one per node, or one for all")
+                        help="processes: one per robot, one per team, one per node, or one "
+                             "for all (single: a lockstep match that repeats message for "
+                             "message)")
     parser.add_argument("--mode", default="lockstep", choices=MODES,
                         help=f"lockstep (each tick waits, up to {LOCKSTEP_TIMEOUT:g} wall s, "
                         "for every robot's command) or realtime (paced by the wall clock)")
