@@ -184,16 +184,28 @@ def _arrived(times: list[float], _msg: Any) -> None:
     times.append(time.monotonic())
 
 
+def _flows(watched: dict[str, list[float]], since: float) -> str:
+    """For a failure's message: per watched topic, how many messages came after ``since``
+    (wall) and how long ago the last one came."""
+    now = time.monotonic()
+    return "; ".join(f"{topic} {sum(a > since for a in times)} since, last "
+                     f"{now - times[-1]:.1f} s ago" if times else f"{topic} none"
+                     for topic, times in sorted(watched.items()))
+
+
 def _kill(kind: str, child: Any, topic: str, control_path: bool, spin: Any, clock: list[float],
-          arrivals: list[float], zeroed: list[tuple[float, bool]],
+          watched: dict[str, list[float]], zeroed: list[tuple[float, bool]],
           voltages: list[tuple[float, float]], log: list[str]) -> tuple[str, bool]:
     """SIGKILL ``child``'s process and check what the module docstring says; a report line,
-    and whether the watchdog had to zero r1 (the sim went on without its answer)."""
+    and whether the watchdog had to zero r1 (the sim went on without its answer).
+    ``watched``: arrival times per topic of every kind's output (``topic`` is ``child``'s)."""
+    arrivals = watched[topic]
     sim_at_kill = clock[0]
     killed, restarted = _sigkill(kind, child, spin, log)
-    # the new process's node works: its output flows again
+    # the new process's node works: its output flows again (else: which of the others stopped)
     assert spin(60.0, lambda: any(a > restarted for a in arrivals)), \
-        f"{kind}: nothing on {topic} after the restart (sim at {clock[0]:.2f} s)"
+        f"{kind}: nothing on {topic} after the restart (sim at {clock[0]:.2f} s); " \
+        f"after the restart: {_flows(watched, restarted)}; launcher: {log[-6:]}"
     back = min(a for a in arrivals if a > restarted)
     line = (f"{kind}: restarted {restarted - killed:.2f} s after SIGKILL, output again after "
             f"{back - killed:.2f} s, sim {sim_at_kill:.1f} -> {clock[0]:.1f} s")
@@ -301,7 +313,7 @@ def test_sigkill_each_process_kind_in_a_running_match(ros: RosHarness, tmp_path:
         trips = 0
         for kind, (name, topic, _type, control_path) in KILLS.items():
             line, tripped = _kill(kind, children[name], topic, control_path, spin, clock,
-                                  arrivals[topic], zeroed, voltages, log)
+                                  arrivals, zeroed, voltages, log)
             report.append(line)
             trips += tripped
             spin(1.0)
