@@ -666,8 +666,7 @@ def diff_recordings(a: str, b: str, topics: Sequence[str] | None = None,
             diffs.append(TopicDiff(topic, len(data_a), len(data_b), first_divergence=why))
             continue
         if data_a == data_b:  # byte for byte (this stack's writers pad with zeros): no decoding
-            diffs.append(TopicDiff(topic, len(data_a), len(data_b), compared=len(data_a),
-                                   first_key=None))
+            diffs.append(TopicDiff(topic, len(data_a), len(data_b), compared=len(data_a)))
             continue
         keyed = [[(_stamp_key(cls, m, i), m) for i, m in
                   enumerate(deserialize_message(d, cls) for d in data)]

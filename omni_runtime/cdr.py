@@ -492,8 +492,7 @@ def _write_diagnostic_array(msg: Any) -> bytes:
 
 
 def _write_joint_state(msg: Any) -> bytes:
-    h = msg.header
-    w = _Writer(8).string(h.frame_id).u32(len(msg.name))
+    w = _Writer().header(msg.header).u32(len(msg.name))
     for name in msg.name:
         w.string(name)
     for values in (msg.position, msg.velocity, msg.effort):
@@ -501,7 +500,7 @@ def _write_joint_state(msg: Any) -> bytes:
         w.u32(n)
         if n:
             w.align(8).add(_doubles(values, n))
-    return _stamp(h) + w.bytes()
+    return w.bytes()
 
 
 def _write_ground_truth(msg: Any) -> bytes:
