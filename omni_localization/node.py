@@ -5,8 +5,11 @@ Subscribes ``odom`` (``nav_msgs/Odometry``, the robot's odom frame) and ``observ
 and stamped with it, ``pose`` (``PoseWithCovarianceStamped`` in ``field``, x/y/yaw covariance
 filled) and the ``field -> <team>/<robot>/odom`` transform on ``/tf``; after every observation
 message, ``local_world`` (``omni_msgs/LocalWorld``: own pose, ball and robots turned into the
-field frame, with covariances and confidences). The pose starts at the ``initial.*`` parameters
-(a robot knows where it is placed at kick-off).
+field frame, with covariances and confidences, and ``has_ball``: whether a head of the robot's
+kicker holds the ball, from the newest ``kicker_state``, ``omni_msgs/KickerState``, which the
+simulator or the motor board sends on every change; the team's world model passes it on, so a
+team-mate does not charge a ball its own side holds). The pose starts at the ``initial.*``
+parameters (a robot knows where it is placed at kick-off).
 
 Per odometry message: the increment since the last one moves the filter
 (:mod:`~omni_localization.fusion`); observations stamped up to this stamp are then fused
@@ -42,6 +45,7 @@ from nav_msgs.msg import Odometry
 from omni_msgs.msg import (
     FlagObservation,
     GoalObservation,
+    KickerState,
     LocalWorld,
     ObjectObservation,
     VisionObservations,
@@ -219,6 +223,7 @@ class LocalizationNode(OmniNode):
         self._buffer: list[tuple[int, VisionObservations]] = []  # stamped after the odometry
         self._held: Odometry | None = None  # odometry whose pose waits for its observations
         self._timeouts_in_a_row = 0
+        self._has_ball = False  # the newest kicker state's: a head holds the ball
         self.fixes: Counter[str] = Counter()
         self.no_fix: Counter[str] = Counter()
         self.vision_timeouts = 0
@@ -231,6 +236,7 @@ class LocalizationNode(OmniNode):
         self.create_subscription(Odometry, "odom", self._on_odom, qos.SENSOR)
         self.create_subscription(VisionObservations, "observations", self._on_observations,
                                  qos.SENSOR)
+        self.create_subscription(KickerState, "kicker_state", self._on_kicker, qos.STATE)
 
     # -- configuration --------------------------------------------------------------------
     def _build(self) -> None:
@@ -481,6 +487,13 @@ class LocalizationNode(OmniNode):
         sigma = math.sqrt(max(0.0, P[0, 0] + P[1, 1]))
         return 1.0 / (1.0 + sigma / 0.2)  # 0.5 at 0.2 m
 
+    def _on_kicker(self, msg: KickerState) -> None:
+        head = msg.ball_head
+        if head != KickerState.NO_HEAD and head > 2:
+            self.reject(f"kicker state with ball_head {head}: not 0, 1, 2 or NO_HEAD (255)")
+            return
+        self._has_ball = head != KickerState.NO_HEAD
+
     def _publish_world(self, obs: VisionObservations) -> None:
         estimate = self._estimate()
         if estimate is None:
@@ -489,6 +502,7 @@ class LocalizationNode(OmniNode):
         conf = self._pose_confidence(P)
         out = LocalWorld()  # no arguments: OmniNode's fast constructor (fast_init)
         out.team, out.robot, out.pose_confidence = self._team, self._robot, float(conf)
+        out.has_ball = self._has_ball
         self._fill_pose(out.pose, *estimate)
         out.header.stamp = obs.header.stamp
         out.header.frame_id = FIELD_FRAME

@@ -33,6 +33,7 @@ __all__ = [
     "BALL_AT_ROBOT",
     "HEADS_ONE",
     "HEADS_THREE",
+    "MIN_OPENING",
     "Action",
     "Behaviour",
     "Block",
@@ -49,8 +50,10 @@ __all__ = [
     "Rotate",
     "ShootToGoal",
     "View",
+    "aim_span",
     "head_towards",
     "holding_heading",
+    "opening",
 ]
 
 Point = tuple[float, float]
@@ -59,6 +62,16 @@ HEADS_THREE = 3
 HEADS_ONE = 1
 ROBOT_RADIUS = 0.25  # m (sim_bridge: MSL footprint)
 BALL_AT_ROBOT = 0.45  # m: a ball this near a robot's centre is at its bumper (held or pushed)
+AIM_MARGIN = 0.25  # m: a shot aims this far inside a goal post (ball radius and a margin)
+MIN_OPENING = math.radians(12.0)
+"""A shot is taken only where the aimable part of the goal mouth is at least this wide as seen
+from the robot (:func:`opening`): from near the goal line beside the goal it is a few degrees,
+and a shot there hits the post or goes wide. 12 deg is the mouth seen square-on from 6.8 m."""
+TURN_WITH_BALL = 2.5
+"""rad/s: the turn-rate limit while a kick is aimed. The simulated ball handler loses the ball
+above 3 rad/s (sim_bridge.kicker.KickerParams.omega_dribble_max); 1.5, as before, took 0.7 s
+for the largest turn three heads need (60 deg), long enough for the opponent's chaser to arrive
+(most held balls in a 120 s match were lost to its touch within 0.5 s, recorded match, seed 4)."""
 
 
 class Result(Enum):
@@ -109,6 +122,7 @@ class View:
     ball_velocity: Point = (0.0, 0.0)
     has_ball: bool = False
     ball_head: int | None = None  # the head holding the ball (KickerState.ball_head), if known
+    mate_with_ball: str | None = None  # the team-mate holding the ball (its report), if any
     teammates: dict[str, Point] = dataclass_field(default_factory=dict)
     opponents: tuple[Point, ...] = ()
     motion_reached: bool = False  # the control module reports REACHED for the current goal
@@ -130,6 +144,20 @@ def _dist(a: Point, b: Sequence[float]) -> float:
 
 def _angle(a: Sequence[float], b: Sequence[float]) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+def aim_span(view: View) -> tuple[Point, Point]:
+    """The two ends of the opponent goal mouth a shot may aim between (:data:`AIM_MARGIN`
+    inside the posts), on the goal line."""
+    gx, _ = view.opponent_goal
+    half = max(0.0, view.field.goal_width / 2.0 - AIM_MARGIN)
+    return (gx, -half), (gx, half)
+
+
+def opening(view: View) -> float:
+    """The angle the aimable goal mouth (:func:`aim_span`) spans seen from the robot, rad."""
+    a, b = aim_span(view)
+    return abs(wrap_angle(_angle(view.pose, b) - _angle(view.pose, a)))
 
 
 def head_towards(heading: float, direction: float, heads: int = HEADS_THREE
@@ -289,7 +317,12 @@ class CatchBall(Behaviour):
 
 
 class DribbleBall(Behaviour):
-    """Carry the held ball towards a target until within ``distance`` of it (behDribbleBall)."""
+    """Carry the held ball towards a target until within ``distance`` of it (behDribbleBall).
+
+    Without a target it is the opponent goal, and the dribble ends only where a shot is open
+    (:data:`MIN_OPENING`): within ``distance`` of the goal but beside it (a ball won near the
+    goal line), it carries the ball round to the front of the goal, to a point on the goal's
+    axis ``distance`` / 2 out."""
 
     name = "DribbleBall"
 
@@ -304,10 +337,14 @@ class DribbleBall(Behaviour):
         goal = self.target or view.opponent_goal
         x, y, _ = view.pose
         d = _dist(goal, (x, y))
+        stop = self.distance
         if d <= self.distance:
-            return Result.SUCCESS, Action(Motion("stop"))
+            if self.target is not None or opening(view) >= MIN_OPENING:
+                return Result.SUCCESS, Action(Motion("stop"))
+            goal = (goal[0] - view.attack_sign * self.distance / 2.0, 0.0)  # the goal's front
+            d, stop = max(_dist(goal, (x, y)), 1e-6), 0.0
         ux, uy = (goal[0] - x) / d, (goal[1] - y) / d
-        step = min(1.5, d - self.distance + 0.2)
+        step = min(1.5, d - stop + 0.2)
         # the holding head leads, so the ball is pushed, not left behind
         heading = holding_heading(view, math.atan2(uy, ux))
         return Result.RUNNING, Action(Motion("point", ((x + ux * step, y + uy * step),),
@@ -339,27 +376,32 @@ class _KickBehaviour(Behaviour):
         direction = self.direction(view)
         heading = holding_heading(view, direction)
         x, y, _ = view.pose
-        return Result.RUNNING, Action(Motion("point", ((x, y),), heading=heading, max_omega=1.5),
+        return Result.RUNNING, Action(Motion("point", ((x, y),), heading=heading,
+                                             max_omega=TURN_WITH_BALL),
                                       Kick(direction, self.power, self.mode))
 
 
 class ShootToGoal(_KickBehaviour):
-    """Kick at the opponent goal, aiming at the side the nearest opponent leaves open."""
+    """Kick into the opponent goal with the least turn: the aim is the point of the goal mouth
+    nearest to where the holding head points now (the part the keeper leaves open, when there is
+    one), so a head that already points into the mouth fires at once and any other turns only to
+    the mouth's nearer edge. (It aimed at the open side's corner before: every shot turned the
+    whole way there, and the opponent's chaser took most balls during the turn.)"""
 
     name = "ShootToGoal"
     side_switch = 0.15  # m: the keeper must be this far past the centre to switch the aim side
+    keeper_share = 0.4  # with a keeper, the aim keeps to the outer 1 - this of its open half
 
     def __init__(self) -> None:
         super().__init__()
-        self._side = 0.0  # +1 / -1: the goal side aimed at; 0: the centre (no keeper)
+        self._side = 0.0  # +1 / -1: the goal side aimed at; 0: all of the mouth (no keeper)
 
-    def direction(self, view: View) -> float:
-        """The aim keeps its side until the keeper is clearly on it (``side_switch``): a keeper
-        standing on the centre line would flip the aim, and the kicker's request with it, each
-        tick, and the holding head would never settle on either side."""
-        gx, _ = view.opponent_goal
-        half = view.field.goal_width / 2.0 - 0.25
-        x, y, _ = view.pose
+    def _span(self, view: View) -> tuple[float, float]:
+        """The goal-line ``y`` range aimed at. The side keeps until the keeper is clearly on it
+        (``side_switch``): a keeper standing on the centre line would flip the aim, and the
+        kicker's request with it, each tick, and the holding head would never settle on
+        either side."""
+        (gx, _), (_, half) = aim_span(view)
         keeper = min(view.opponents, key=lambda o: _dist(o, (gx, 0.0)), default=None)
         if keeper is None or _dist(keeper, (gx, 0.0)) >= 1.5:
             self._side = 0.0
@@ -367,7 +409,25 @@ class ShootToGoal(_KickBehaviour):
             self._side = -1.0 if keeper[1] > 0 else 1.0
         elif keeper[1] * self._side > self.side_switch:  # the keeper moved over to our side
             self._side = -self._side
-        return _angle((x, y), (gx, self._side * half))
+        if self._side == 0.0:
+            return -half, half
+        ends = (self._side * self.keeper_share * half, self._side * half)
+        return min(ends), max(ends)
+
+    def direction(self, view: View) -> float:
+        (gx, _), _ = aim_span(view)
+        lo, hi = self._span(view)
+        x, y, th = view.pose
+        to_lo, to_hi = _angle((x, y), (gx, lo)), _angle((x, y), (gx, hi))
+        head = view.ball_head
+        if head is None or not 0 <= head < len(head_angles(view.heads)):
+            head = choose_head(th, _angle((x, y), (gx, (lo + hi) / 2.0)), view.heads).head
+        points = wrap_angle(th + head_angles(view.heads)[head])  # where the ball would go now
+        span = wrap_angle(to_hi - to_lo)  # from the lo end to the hi end, signed
+        along = wrap_angle(points - to_lo)
+        if abs(span) > 1e-9 and 0.0 <= along / span <= 1.0:
+            return points  # already into the mouth: no turn
+        return min((to_lo, to_hi), key=lambda a: abs(wrap_angle(a - points)))
 
 
 class Pass(_KickBehaviour):

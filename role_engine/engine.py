@@ -19,6 +19,7 @@ from typing import Any
 
 from role_engine.behaviours import (
     BALL_AT_ROBOT,
+    MIN_OPENING,
     Action,
     Behaviour,
     Block,
@@ -33,6 +34,7 @@ from role_engine.behaviours import (
     Result,
     ShootToGoal,
     View,
+    opening,
 )
 
 __all__ = ["ROLE_NAMES", "RoleEngine", "RoleParams"]
@@ -56,8 +58,28 @@ class RoleParams:
     max_speed: float = 0.0
 
 
+ATTACK_SUPPORT_AHEAD = 2.0
+"""m up the field from a ball a team-mate holds where an attacker waits for the pass."""
 TAKE_OVER_DISTANCE = 1.2
 """A non-attacking field player plays a ball this near (m) when no team-mate is nearer."""
+
+
+PRESSURE_DISTANCE = 1.2
+"""m: an opponent this near the held ball is about to touch it, which takes it (most held balls
+of a recorded 120 s match were lost so within 0.5 s of the catch)."""
+PRESSED_SHOT_DISTANCE = 8.0
+"""m from the goal within which a pressed attacker shoots: 8 m/s at power 1 reaches the goal
+within about a second."""
+PRESSED_MIN_OPENING = math.radians(8.0)
+"""The aimable mouth a pressed shot needs (:func:`~role_engine.behaviours.opening`): 8 deg is
+it seen square-on from 10.7 m."""
+
+
+def _pressed(view: View) -> bool:
+    """An opponent stands within :data:`PRESSURE_DISTANCE` of the ball this robot holds."""
+    ball = view.ball or view.pose[:2]
+    return any(math.hypot(o[0] - ball[0], o[1] - ball[1]) < PRESSURE_DISTANCE
+               for o in view.opponents)
 
 
 def _fast_ball(view: View) -> bool:
@@ -120,9 +142,14 @@ class RoleEngine:
     def _choose(self, view: View) -> Behaviour:
         role, p = self.role, self.params
         current = self.behaviour
+        mate_has_it = view.mate_with_ball is not None and not view.has_ball
+        if role in (ATTACKER, KICKER) and mate_has_it:
+            # a team-mate holds the ball: a touch would take it from the team-mate (the
+            # simulator's and the referees' rule), so the attacker runs ahead to be passed to
+            return self._support(view, current, ahead=ATTACK_SUPPORT_AHEAD)
         if role in (ATTACKER, KICKER):
             return self._attack(view, current, with_pass=role == KICKER)
-        if role in (CENTER_DEFENCE, DEFENDER, SUPPORTER) and (
+        if role in (CENTER_DEFENCE, DEFENDER, SUPPORTER) and not mate_has_it and (
                 view.has_ball or _first_to_ball(view, TAKE_OVER_DISTANCE)):
             # Chapter 7.2.2: the Role Engine picks the behaviour the situation needs. A field
             # player that holds the ball, or is the team's nearest to a ball within reach, plays
@@ -139,13 +166,10 @@ class RoleEngine:
             return self._keep(current, Block, lambda: Block(3.5, offset=side * 1.0))
         if role == WALL:
             return self._keep(current, Block, lambda: Block(4.0))
-        if role in (RECEIVER, SUPPORTER) and view.ball is not None and _fast_ball(view):
+        if role == RECEIVER and view.ball is not None and _fast_ball(view):
             return self._keep(current, Receive, Receive)
         if role == SUPPORTER:
-            ball = view.ball or (0.0, 0.0)
-            side = -1.0 if ball[1] > 0 else 1.0
-            spot = (ball[0] - view.attack_sign * 1.5, max(-3.0, min(3.0, ball[1] + side * 2.0)))
-            return GoToPosition(spot, face_ball=True, planner=self.planner, hold=True)
+            return self._support(view, current, ahead=-1.5)
         home = p.home or (-view.attack_sign * 2.0, 0.0)
         return self._keep(current, GoToPosition,
                           lambda: GoToPosition(home, face_ball=True, planner=self.planner,
@@ -153,20 +177,44 @@ class RoleEngine:
 
     def _attack(self, view: View, current: Behaviour | None, with_pass: bool) -> Behaviour:
         """Chapter 7.3's attacker: CatchBall until held, DribbleBall to the shooting distance,
-        ShootToGoal (a Kicker with a pass target passes instead); Intercept a fast ball."""
+        ShootToGoal (a Kicker with a pass target passes instead); Intercept a fast ball. Within
+        the shooting distance but beside the goal (:data:`~role_engine.behaviours.MIN_OPENING`)
+        it dribbles on, round to the goal's front. Departures from the chapter's sequence, for
+        the simulator's rule that a touch takes a held ball: with an opponent at the ball
+        (:func:`_pressed`) it shoots from up to :data:`PRESSED_SHOT_DISTANCE`, and a shot once
+        begun is not broken off for a dribble while it runs."""
         p = self.params
         if view.has_ball:
-            near = math.hypot(view.opponent_goal[0] - view.pose[0],
-                              view.opponent_goal[1] - view.pose[1]) <= p.shooting_distance
+            to_goal = math.hypot(view.opponent_goal[0] - view.pose[0],
+                                 view.opponent_goal[1] - view.pose[1])
+            mouth = opening(view)
+            near = to_goal <= p.shooting_distance and mouth >= MIN_OPENING
+            # pressed: shoot from farther out rather than lose the ball to the touch
+            pressed = _pressed(view) and to_goal <= PRESSED_SHOT_DISTANCE \
+                and mouth >= PRESSED_MIN_OPENING
             if with_pass and p.pass_target and p.pass_target in view.teammates:
                 return self._keep(current, Pass, lambda: Pass(p.pass_target))
-            if near:
-                return self._keep(current, ShootToGoal, ShootToGoal)
+            if near or pressed or (isinstance(current, ShootToGoal)
+                                   and self.result is Result.RUNNING):
+                return self._keep(current, ShootToGoal, ShootToGoal)  # a shot begun goes on
             return self._keep(current, DribbleBall,
                               lambda: DribbleBall(distance=p.shooting_distance))
         if view.ball is not None and _fast_ball(view) and not _ball_held_by_opponent(view):
             return self._keep(current, Intercept, Intercept)
         return self._keep(current, CatchBall, CatchBall)
+
+    def _support(self, view: View, current: Behaviour | None, ahead: float) -> Behaviour:
+        """Stand ``ahead`` m up the field from the ball (behind it when negative) and 2 m to
+        the side with more room, facing the ball; Receive a fast one."""
+        if view.ball is not None and _fast_ball(view):
+            return self._keep(current, Receive, Receive)
+        ball = view.ball or (0.0, 0.0)
+        f = view.field
+        side = -1.0 if ball[1] > 0 else 1.0
+        x = max(-f.half_length + 0.5, min(f.half_length - 0.5,
+                                           ball[0] + view.attack_sign * ahead))
+        spot = (x, max(-3.0, min(3.0, ball[1] + side * 2.0)))
+        return GoToPosition(spot, face_ball=True, planner=self.planner, hold=True)
 
     def _keep(self, current: Behaviour | None, kind: type, make: Any) -> Behaviour:
         """The running behaviour if it is already of ``kind`` and running, else a new one."""

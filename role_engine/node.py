@@ -184,6 +184,8 @@ class RoleEngineNode(OmniNode):
             else None,
             teammates={r.name: (r.x, r.y) for r in msg.robots
                        if r.active and r.name != self.robot},
+            mate_with_ball=next((r.name for r in msg.robots
+                                 if r.active and r.has_ball and r.name != self.robot), None),
             opponents=tuple((o.position.x, o.position.y) for o in msg.opponents),
             motion_reached=self._reached, kicks=k.kicks if k is not None else 0,
             heads=self.params["heads"])

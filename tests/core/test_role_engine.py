@@ -283,15 +283,118 @@ def test_the_head_holding_the_ball_leads_the_dribble_and_aims_the_shot() -> None
 
 def test_the_shot_keeps_its_goal_side_until_the_keeper_is_clearly_on_it() -> None:
     shoot = ShootToGoal()
+    # the front head points at the goal's centre, so the aim is the open side's inner end
     base = View(t=0.0, pose=(2.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True)
-    half = FIELD.goal_width / 2.0 - 0.25
+    inner = (FIELD.goal_width / 2.0 - 0.25) * shoot.keeper_share
 
     def aim_y(keeper_y: float) -> float:
         d = shoot.direction(View(**{**base.__dict__, "opponents": ((5.8, keeper_y),)}))
         return (FIELD.half_length - 2.0) * math.tan(d)
 
-    assert abs(aim_y(0.05) + half) < 1e-9  # keeper a little left: the right side
-    assert abs(aim_y(-0.05) + half) < 1e-9  # a jitter over the centre does not flip it
-    assert abs(aim_y(-0.10) + half) < 1e-9
-    assert abs(aim_y(-0.20) - half) < 1e-9  # clearly over: the other side
-    assert abs(aim_y(0.10) - half) < 1e-9
+    assert abs(aim_y(0.05) + inner) < 1e-9  # keeper a little left: the right side
+    assert abs(aim_y(-0.05) + inner) < 1e-9  # a jitter over the centre does not flip it
+    assert abs(aim_y(-0.10) + inner) < 1e-9
+    assert abs(aim_y(-0.20) - inner) < 1e-9  # clearly over: the other side
+    assert abs(aim_y(0.10) - inner) < 1e-9
+
+
+def test_the_shot_aims_where_the_holding_head_points_when_that_is_into_the_goal() -> None:
+    gx, half = FIELD.half_length, FIELD.goal_width / 2.0 - 0.25
+    third = 2.0 * math.pi / 3.0
+    for heading, head in ((0.1, 0), (0.1 - third, 1), (-0.12 - 2 * third, 2)):
+        # the holding head points 0.1 (or -0.12) rad left of the goal's centre, 4 m out
+        view = View(t=0.0, pose=(2.0, 0.0, heading), field=FIELD, attack_sign=1.0,
+                    has_ball=True, ball_head=head)
+        points = wrap_angle(heading + head * third)
+        y_hit = (gx - 2.0) * math.tan(points)
+        d = ShootToGoal().direction(view)
+        if abs(y_hit) <= half:  # into the mouth: no turn at all
+            assert abs(wrap_angle(d - points)) < 1e-12
+        _, action = ShootToGoal().tick(view)
+        assert action.kick is not None and abs(wrap_angle(action.kick.direction - d)) < 1e-12
+    # pointing wide: the aim is the mouth's nearer end, not its far one or its centre
+    for heading, end in ((0.6, half), (-0.6, -half)):
+        view = View(t=0.0, pose=(2.0, 0.0, heading), field=FIELD, attack_sign=1.0,
+                    has_ball=True, ball_head=0)
+        d = ShootToGoal().direction(view)
+        assert abs((gx - 2.0) * math.tan(d) - end) < 1e-9
+    # a keeper on the left: a head pointing left of it turns to the right side's inner end
+    view = View(t=0.0, pose=(2.0, 0.0, 0.1), field=FIELD, attack_sign=1.0, has_ball=True,
+                ball_head=0, opponents=((5.8, 0.3),))
+    shoot = ShootToGoal()
+    d = shoot.direction(view)
+    assert abs((gx - 2.0) * math.tan(d) + half * shoot.keeper_share) < 1e-9
+
+
+def test_a_ball_won_beside_the_goal_is_carried_to_its_front_before_the_shot() -> None:
+    """Within the shooting distance but at the goal line (a few degrees of the mouth open) the
+    attacker dribbles on, round to the goal's front, and shoots from where the mouth is open."""
+    from role_engine.behaviours import MIN_OPENING, opening
+
+    beside = View(t=0.0, pose=(5.6, 3.0, -math.pi / 2), field=FIELD, attack_sign=1.0,
+                  has_ball=True, ball_head=0)
+    assert opening(beside) < MIN_OPENING
+    engine = RoleEngine()
+    engine.assign(ATTACKER, RoleParams(shooting_distance=4.0))
+    action = engine.tick(beside)
+    assert engine.behaviour_name == "DribbleBall" and action.kick is None
+    assert action.motion is not None
+    (tx, ty), = action.motion.waypoints
+    assert tx < 5.6 and ty < 3.0  # towards the front of the goal, not along the goal line
+    front = View(**{**beside.__dict__, "pose": (3.0, 0.3, 0.0)})
+    assert opening(front) >= MIN_OPENING
+    result, _ = DribbleBall(distance=4.0).tick(front)
+    assert result is Result.SUCCESS
+    engine.tick(front)
+    assert engine.behaviour_name == "ShootToGoal"
+
+
+def test_a_pressed_attacker_shoots_from_farther_out_and_does_not_break_off_the_shot() -> None:
+    """With an opponent at the ball a touch would take it: the attacker shoots from 6 m, where
+    it would otherwise dribble on to its shooting distance; the shot goes on as the pressure
+    passes."""
+    held = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, ball=(0.36, 0.0),
+                has_ball=True, ball_head=0)
+    engine = RoleEngine()
+    engine.assign(ATTACKER, RoleParams(shooting_distance=4.0))
+    engine.tick(held)
+    assert engine.behaviour_name == "DribbleBall"
+    pressed = View(**{**held.__dict__, "t": 0.1, "opponents": ((1.0, 0.4),)})
+    action = engine.tick(pressed)
+    assert engine.behaviour_name == "ShootToGoal" and action.kick is not None
+    engine.tick(View(**{**held.__dict__, "t": 0.2}))  # the opponent gone: still the shot
+    assert engine.behaviour_name == "ShootToGoal"
+    # too far out to score: pressed or not, it dribbles
+    far = View(**{**pressed.__dict__, "pose": (-3.0, 0.0, 0.0), "ball": (-2.64, 0.0),
+                  "opponents": ((-2.0, 0.4),)})
+    engine = RoleEngine()
+    engine.assign(ATTACKER, RoleParams(shooting_distance=4.0))
+    engine.tick(far)
+    assert engine.behaviour_name == "DribbleBall"
+
+
+def test_a_ball_a_team_mate_holds_is_not_charged() -> None:
+    """The attacker runs ahead of a ball its team-mate holds instead of catching it, and a
+    defender next to it leaves it (a touch would take it from the team-mate)."""
+    view = View(t=0.0, pose=(-1.0, 0.5, 0.0), field=FIELD, attack_sign=1.0, ball=(0.0, 0.0),
+                teammates={"r3": (-0.36, 0.0)}, mate_with_ball="r3")
+    engine = RoleEngine()
+    engine.assign(ATTACKER, RoleParams())
+    action = engine.tick(view)
+    assert engine.behaviour_name == "GoToPosition"
+    assert action.motion is not None
+    tx, _ = action.motion.waypoints[-1]
+    assert tx >= 1.5  # ahead of the ball, up the field
+    free = View(**{**view.__dict__, "mate_with_ball": None})
+    engine.tick(free)
+    assert engine.behaviour_name == "CatchBall"
+    for role in (CENTER_DEFENCE, SUPPORTER):
+        engine = RoleEngine()
+        engine.assign(role, RoleParams())
+        engine.tick(View(**{**view.__dict__, "pose": (-0.8, 0.0, 0.0)}))
+        assert engine.behaviour_name not in ("CatchBall", "DribbleBall"), role
+        engine = RoleEngine()
+        engine.assign(role, RoleParams())
+        engine.tick(View(**{**free.__dict__, "pose": (-0.8, 0.0, 0.0),
+                            "teammates": {"r3": (-3.0, 0.0)}}))
+        assert engine.behaviour_name == "CatchBall", role  # nearest to a free ball: plays it

@@ -12,6 +12,7 @@ from nav_msgs.msg import Odometry
 from omni_msgs.msg import (
     FlagObservation,
     GoalObservation,
+    KickerState,
     LocalWorld,
     ObjectObservation,
     VisionObservations,
@@ -133,6 +134,35 @@ def test_observations_and_odometry_in_pose_out_with_the_odometrys_stamp(ros: Ros
     assert (w.ball.position.x, w.ball.position.y) == pytest.approx((3.0, 2.0), abs=0.03)
     assert 0.0 < w.ball.confidence <= 0.8 and w.ball.covariance[0] > 0.0
     assert 0.0 < w.pose_confidence <= 1.0
+
+
+def test_the_local_world_says_whether_a_head_holds_the_ball(ros: RosHarness) -> None:
+    """``has_ball`` from the newest kicker state (a team-mate reads it in the world model); a
+    kicker state with an impossible head is refused and changes nothing."""
+    truth = (1.0, 0.0, 0.0)
+    r = _setup(ros, **{"initial.x": 1.0, "initial.y": 0.0, "initial.theta": 0.0,
+                       "vision_wait": 0.0})
+    kicker = ros.publisher(KickerState, f"{NS}/kicker_state", qos.STATE)
+    ros.wait_for_subscribers(kicker)
+    seen: list[bool] = []
+    for k, head in enumerate((KickerState.NO_HEAD, 1, 7, KickerState.NO_HEAD)):
+        state = KickerState(ball_head=head)
+        state.header.stamp = sec_to_stamp(0.1 * k)
+        kicker.publish(state)
+        # the state first: a node's subscriptions are taken in their order, but the two
+        # publishers' messages may come in either; wait until the node has this one
+        held = head != KickerState.NO_HEAD
+        if head == 7:
+            ros.spin_until(lambda: bool(r.node.rejections), timeout=5.0)
+        else:
+            ros.spin_until(lambda: r.node._has_ball == held, timeout=5.0)  # noqa: B023
+        stamp = sec_to_stamp(0.1 * k)
+        r.odom.publish(_odom(0.1 * k, *truth))
+        r.obs.publish(_observations(0.1 * k, truth))
+        w = r.world.wait(lambda m: m.header.stamp == stamp)  # noqa: B023
+        seen.append(w.has_ball)
+    assert seen == [False, True, True, False]
+    assert any("ball_head 7" in reason for reason in r.node.rejections)
 
 
 def test_the_map_to_odom_transform_follows_odometry(ros: RosHarness) -> None:
