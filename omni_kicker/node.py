@@ -24,7 +24,8 @@ Publishes
     (timeout, kick not confirmed, superseded by a newer request) or was refused as malformed.
 
 Requests (:class:`omni_kicker.heads.KickSequence`): one at a time; a new id supersedes the open
-one (which fails), a repeat of the open id is ignored. Steps run when an input arrives (kicker
+one (which fails), a repeat of the open id is ignored, and a request of mode CANCEL ends the open
+one (it fails, "cancelled") without starting another. Steps run when an input arrives (kicker
 state, pose, request: DESIGN "Time"), on the clock of the input stamps, so a lockstep run is
 exact. A request for direction ``d``: while no usable head has the ball the aim is for the head
 that would turn least (the head to catch with); once a head has it, that head, even if another
@@ -201,6 +202,9 @@ class KickerNode(OmniNode):
             self._now = t
 
     def _on_request(self, msg: KickRequest) -> None:
+        if msg.mode == KickRequest.CANCEL:
+            self._cancel(msg.request_id)
+            return
         try:
             if msg.header.frame_id not in ("", FIELD_FRAME):
                 raise ValueError(f"direction in frame {msg.header.frame_id!r}; the field-frame "
@@ -229,6 +233,21 @@ class KickerNode(OmniNode):
             return
         self._seq = KickSequence(req, self._config, self._now)
         self._step()
+
+    def _cancel(self, request_id: int) -> None:
+        """End the open request (or the one waiting for the first input): its sender no longer
+        wants the kick. Without this a request lived out its ``timeout`` after the behaviour
+        that sent it had ended, and fired when a ball next came to the head with the aim right
+        (seen: a pass requested at 74.5 s fired at 76.5 s, during the dribble that followed)."""
+        seq, pending = self._seq, self._pending
+        if seq is not None and not seq.finished:
+            seq.fail(f"cancelled by request {request_id}")
+            self._finish(seq)
+            self._publish_status()
+        elif pending is not None:
+            self._pending = None
+            self.failed += 1
+            self._failed_pub.publish(UInt32(data=pending.request_id))
 
     def _on_state(self, msg: KickerState) -> None:
         try:

@@ -6,8 +6,9 @@ is the opponent's). On every team world model (30 Hz, on the vision schedule) it
 :class:`~role_engine.engine.RoleEngine` with the newest of its other inputs, and publishes the
 behaviour's body goal as ``motion_goal`` (latched; only when it changes by more than
 ``replan_distance`` or ``replan_heading``, since each new goal restarts the controller's
-profile), its kicks as ``kick_request``, and ``role_status`` when role, behaviour or result
-change.
+profile), its kicks as ``kick_request`` (and, on the first tick whose behaviour wants no kick
+after one that did, a request of mode CANCEL, so the kicker does not fire the old one later),
+and ``role_status`` when role, behaviour or result change.
 
 Not exact in a multi-process lockstep match (a departure from DESIGN.md "Time", which asks the same
 match message for message): the team world model comes from another process, and the simulator
@@ -198,6 +199,13 @@ class RoleEngineNode(OmniNode):
             self._goal_pub.publish(goal)
         if action.kick is not None:
             self._request_kick(action.kick, t, msg)
+        elif self._last_kick is not None:  # the behaviour no longer wants its kick
+            self._last_kick = None
+            self._kick_id += 1
+            req = KickRequest(request_id=self._kick_id, mode=KickRequest.CANCEL)
+            req.header.stamp = msg.header.stamp
+            req.header.frame_id = FIELD_FRAME
+            self._kick_pub.publish(req)
         self._publish_status(msg)
 
     def _changed(self, motion: Motion) -> bool:

@@ -2,6 +2,7 @@
 
 uint8 KICK = 0   # shot: full power profile
 uint8 PASS = 1   # pass: power chosen for a receiver
+uint8 CANCEL = 2 # end the open request: its sender no longer wants it (direction, power unused)
 
 # stamp: when requested; frame_id: field (direction is a field-frame angle).
 std_msgs/Header header

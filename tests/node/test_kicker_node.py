@@ -176,6 +176,29 @@ def test_a_request_times_out_or_is_superseded_and_says_so(ros: RosHarness) -> No
     assert rig.kicks() == [] and rig.node.failed == 2
 
 
+def test_a_cancelled_request_never_fires(ros: RosHarness) -> None:
+    """CANCEL ends the open request (it fails, and is reported) without opening another: the
+    ball that comes to the head aimed and charged afterwards is not kicked."""
+    rig = _Rig(ros)
+    rig.send_pose(_pose(1.0, 0.0, 0.0, 0.0))
+    rig.send_state(_state(1.0))  # no ball yet
+    rig.req.publish(_request(21, 0.0, 1.0))
+    rig.aim.wait(what="the aim for request 21")
+    rig.req.publish(KickRequest(request_id=22, mode=KickRequest.CANCEL))
+    rig.failed.wait(lambda m: m.data == 21, what="21 cancelled")
+    rig.send_state(_state(1.1, ball=0))  # the ball at head 0, aimed along 0 rad, charged
+    rig.send_state(_state(1.2, ball=0))
+    ros.spin_for(0.2)
+    assert rig.kicks() == [], "fired a cancelled request"
+    assert rig.node.failed == 1 and sum(rig.node.rejections.values()) == 0
+    assert [m.data for m in rig.failed.messages] == [21]  # the cancel itself is no request
+    # a cancel with nothing open does nothing; a new request works as before
+    rig.req.publish(KickRequest(request_id=23, mode=KickRequest.CANCEL))
+    rig.req.publish(_request(24, 0.0, 0.5))
+    kick = rig.cmds.wait(lambda c: c.action == KickerCommand.KICK, what="the kick of 24")
+    assert kick.request_id == 24 and rig.node.failed == 1
+
+
 def test_the_handler_goes_on_at_the_head_facing_a_near_ball(ros: RosHarness) -> None:
     rig = _Rig(ros)
     rig.send_pose(_pose(1.0, 2.0, 1.0, math.pi / 2))

@@ -79,3 +79,12 @@ def test_attacker_goes_for_the_ball_then_shoots(ros: RosHarness) -> None:
     # garbage: a NaN ball is refused
     world.publish(_world(0.3, (math.nan, 0.0)))
     ros.spin_until(lambda: sum(node.rejections.values()) >= 1, what="a refusal")
+    # the ball lost: the behaviour wants no kick any more, and the request is cancelled once
+    kicker.publish(KickerState(ball_head=KickerState.NO_HEAD, kicks=0))
+    ros.spin_for(0.3)
+    world.publish(_world(0.4, (2.0, 0.3)))
+    cancel = kicks.wait(lambda m: m.mode == KickRequest.CANCEL, what="the kick cancelled")
+    assert cancel.request_id > k.request_id
+    world.publish(_world(0.5, (2.0, 0.3)))
+    ros.spin_for(0.3)
+    assert sum(m.mode == KickRequest.CANCEL for m in kicks.messages) == 1
