@@ -383,24 +383,27 @@ class _KickBehaviour(Behaviour):
 
 class ShootToGoal(_KickBehaviour):
     """Kick into the opponent goal with the least turn: the aim is the point of the goal mouth
-    nearest to where the holding head points now (the part the keeper leaves open, when there is
-    one), so a head that already points into the mouth fires at once and any other turns only to
-    the mouth's nearer edge. (It aimed at the open side's corner before: every shot turned the
-    whole way there, and the opponent's chaser took most balls during the turn.)"""
+    nearest to where the holding head points now, in the part the keeper leaves open
+    (:meth:`_spans`), so a head that already points there fires at once and any other turns
+    only to that part's nearer edge. (It aimed at the open side's corner before: every shot
+    turned the whole way there, and the opponent's chaser took most balls during the turn.)"""
 
     name = "ShootToGoal"
     side_switch = 0.15  # m: the keeper must be this far past the centre to switch the aim side
-    keeper_share = 0.4  # with a keeper, the aim keeps to the outer 1 - this of its open half
+    keeper_share = 0.4  # the aim keeps to the outer 1 - this of a half of the mouth
 
     def __init__(self) -> None:
         super().__init__()
-        self._side = 0.0  # +1 / -1: the goal side aimed at; 0: all of the mouth (no keeper)
+        self._side = 0.0  # +1 / -1: the goal side aimed at; 0: either (no keeper seen)
 
-    def _span(self, view: View) -> tuple[float, float]:
-        """The goal-line ``y`` range aimed at. The side keeps until the keeper is clearly on it
-        (``side_switch``): a keeper standing on the centre line would flip the aim, and the
-        kicker's request with it, each tick, and the holding head would never settle on
-        either side."""
+    def _spans(self, view: View) -> list[tuple[float, float]]:
+        """The goal-line ``y`` ranges aimed at: with a keeper, the outer part of the half it
+        leaves open; with none seen, the outer parts of both halves (a keeper is there all the
+        same most of the time, and far robots are the ones vision misses: the kick-off shots
+        of eight seeded matches went for the middle, and the keeper saved them). The side keeps
+        until the keeper is clearly on it (``side_switch``): a keeper standing on the centre
+        line would flip the aim, and the kicker's request with it, each tick, and the holding
+        head would never settle on either side."""
         (gx, _), (_, half) = aim_span(view)
         keeper = min(view.opponents, key=lambda o: _dist(o, (gx, 0.0)), default=None)
         if keeper is None or _dist(keeper, (gx, 0.0)) >= 1.5:
@@ -409,25 +412,31 @@ class ShootToGoal(_KickBehaviour):
             self._side = -1.0 if keeper[1] > 0 else 1.0
         elif keeper[1] * self._side > self.side_switch:  # the keeper moved over to our side
             self._side = -self._side
+        inner = self.keeper_share * half
         if self._side == 0.0:
-            return -half, half
-        ends = (self._side * self.keeper_share * half, self._side * half)
-        return min(ends), max(ends)
+            return [(-half, -inner), (inner, half)]
+        return [(inner, half)] if self._side > 0 else [(-half, -inner)]
 
     def direction(self, view: View) -> float:
         (gx, _), _ = aim_span(view)
-        lo, hi = self._span(view)
         x, y, th = view.pose
-        to_lo, to_hi = _angle((x, y), (gx, lo)), _angle((x, y), (gx, hi))
+        spans = self._spans(view)
         head = view.ball_head
         if head is None or not 0 <= head < len(head_angles(view.heads)):
-            head = choose_head(th, _angle((x, y), (gx, (lo + hi) / 2.0)), view.heads).head
+            head = choose_head(th, _angle((x, y), (gx, 0.0)), view.heads).head
         points = wrap_angle(th + head_angles(view.heads)[head])  # where the ball would go now
-        span = wrap_angle(to_hi - to_lo)  # from the lo end to the hi end, signed
-        along = wrap_angle(points - to_lo)
-        if abs(span) > 1e-9 and 0.0 <= along / span <= 1.0:
-            return points  # already into the mouth: no turn
-        return min((to_lo, to_hi), key=lambda a: abs(wrap_angle(a - points)))
+        best: float | None = None
+        for lo, hi in spans:
+            to_lo, to_hi = _angle((x, y), (gx, lo)), _angle((x, y), (gx, hi))
+            span = wrap_angle(to_hi - to_lo)  # from the lo end to the hi end, signed
+            along = wrap_angle(points - to_lo)
+            if abs(span) > 1e-9 and 0.0 <= along / span <= 1.0:
+                return points  # already into the part aimed at: no turn
+            for end in (to_lo, to_hi):
+                if best is None or abs(wrap_angle(end - points)) < abs(wrap_angle(best - points)):
+                    best = end
+        assert best is not None
+        return best
 
 
 class Pass(_KickBehaviour):

@@ -312,6 +312,11 @@ def test_the_shot_aims_where_the_holding_head_points_when_that_is_into_the_goal(
             assert abs(wrap_angle(d - points)) < 1e-12
         _, action = ShootToGoal().tick(view)
         assert action.kick is not None and abs(wrap_angle(action.kick.direction - d)) < 1e-12
+    # no keeper seen: not the middle, where one stands all the same, but the nearer inner end
+    view = View(t=0.0, pose=(2.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True,
+                ball_head=0)
+    d = ShootToGoal().direction(view)
+    assert abs(abs((gx - 2.0) * math.tan(d)) - half * ShootToGoal.keeper_share) < 1e-9
     # pointing wide: the aim is the mouth's nearer end, not its far one or its centre
     for heading, end in ((0.6, half), (-0.6, -half)):
         view = View(t=0.0, pose=(2.0, 0.0, heading), field=FIELD, attack_sign=1.0,
