@@ -24,7 +24,7 @@ from dataclasses import field as dataclass_field
 from enum import Enum
 from typing import Any
 
-from omni_kicker.heads import choose_head, head_angles, pass_power
+from omni_kicker.heads import KICK_SPEED_MAX, choose_head, head_angles, pass_power
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime.field import FieldGeometry
 from role_engine.trajectory import Obstacle
@@ -51,6 +51,8 @@ __all__ = [
     "ShootToGoal",
     "View",
     "aim_span",
+    "ball_direction",
+    "head_direction",
     "head_towards",
     "holding_heading",
     "opening",
@@ -123,6 +125,7 @@ class View:
     has_ball: bool = False
     ball_head: int | None = None  # the head holding the ball (KickerState.ball_head), if known
     mate_with_ball: str | None = None  # the team-mate holding the ball (its report), if any
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # own vx, vy (field), omega
     teammates: dict[str, Point] = dataclass_field(default_factory=dict)
     opponents: tuple[Point, ...] = ()
     motion_reached: bool = False  # the control module reports REACHED for the current goal
@@ -144,6 +147,37 @@ def _dist(a: Point, b: Sequence[float]) -> float:
 
 def _angle(a: Sequence[float], b: Sequence[float]) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+def _head_velocity(view: View, head_direction: float) -> Point:
+    """The field velocity of the ball at a head pointing along ``head_direction``: the robot's
+    own, plus its turn (omega times the ball's distance from the centre, across the head)."""
+    vx, vy, w = view.velocity
+    r = ROBOT_RADIUS + view.field.ball_radius
+    return vx - w * r * math.sin(head_direction), vy + w * r * math.cos(head_direction)
+
+
+def ball_direction(view: View, head_direction: float, power: float) -> float:
+    """The field direction the ball takes when the head pointing along ``head_direction`` kicks
+    now: the kick's speed (``power`` * :data:`~omni_kicker.heads.KICK_SPEED_MAX`, relative to
+    the head) plus the head's own velocity (:func:`_head_velocity`)."""
+    ex, ey = _head_velocity(view, head_direction)
+    speed = KICK_SPEED_MAX * max(power, 0.05)
+    return math.atan2(speed * math.sin(head_direction) + ey,
+                      speed * math.cos(head_direction) + ex)
+
+
+def head_direction(view: View, direction: float, power: float) -> float:
+    """The head direction to kick along so that the ball goes along the field ``direction``
+    (the inverse of :func:`ball_direction`): the kick's speed ``s`` across ``direction`` must
+    cancel the head's velocity across it, ``s sin(phi - d) = -v_perp``. A robot kicking while
+    it still drives and turns (as it does: the shot fires as soon as the head is on it) sent
+    the ball up to 0.1 rad off, 0.5 m at 5 m (a recorded match's 8 kicks). The correction is
+    kept within 30 deg."""
+    ex, ey = _head_velocity(view, direction)
+    across = -ex * math.sin(direction) + ey * math.cos(direction)
+    speed = KICK_SPEED_MAX * max(power, 0.05)
+    return wrap_angle(direction - math.asin(max(-0.5, min(0.5, across / speed))))
 
 
 def aim_span(view: View) -> tuple[Point, Point]:
@@ -418,25 +452,30 @@ class ShootToGoal(_KickBehaviour):
         return [(inner, half)] if self._side > 0 else [(-half, -inner)]
 
     def direction(self, view: View) -> float:
+        """The head direction to kick along: the head's own if the ball would go from it into a
+        part aimed at (:meth:`_spans`, the robot's motion counted: :func:`ball_direction`), else
+        the one that sends it to the middle of the nearest such part (:func:`head_direction`;
+        the middle, not the edge: the kicker fires within ``aim_tolerance``, 0.05 rad, 0.25 m at
+        5 m, of the heading asked)."""
         (gx, _), _ = aim_span(view)
         x, y, th = view.pose
-        spans = self._spans(view)
         head = view.ball_head
         if head is None or not 0 <= head < len(head_angles(view.heads)):
             head = choose_head(th, _angle((x, y), (gx, 0.0)), view.heads).head
-        points = wrap_angle(th + head_angles(view.heads)[head])  # where the ball would go now
+        points = wrap_angle(th + head_angles(view.heads)[head])  # where the head points now
+        goes = ball_direction(view, points, self.power)
         best: float | None = None
-        for lo, hi in spans:
+        for lo, hi in self._spans(view):
             to_lo, to_hi = _angle((x, y), (gx, lo)), _angle((x, y), (gx, hi))
             span = wrap_angle(to_hi - to_lo)  # from the lo end to the hi end, signed
-            along = wrap_angle(points - to_lo)
+            along = wrap_angle(goes - to_lo)
             if abs(span) > 1e-9 and 0.0 <= along / span <= 1.0:
-                return points  # already into the part aimed at: no turn
-            for end in (to_lo, to_hi):
-                if best is None or abs(wrap_angle(end - points)) < abs(wrap_angle(best - points)):
-                    best = end
+                return points  # the ball would go in there now: no turn
+            middle = _angle((x, y), (gx, (lo + hi) / 2.0))
+            if best is None or abs(wrap_angle(middle - goes)) < abs(wrap_angle(best - goes)):
+                best = middle
         assert best is not None
-        return best
+        return head_direction(view, best, self.power)
 
 
 class Pass(_KickBehaviour):
@@ -458,7 +497,7 @@ class Pass(_KickBehaviour):
             self.power = pass_power(d, 1.5)
         except ValueError:
             self.power = 1.0  # farther than a pass reaches: the hardest kick there is
-        return _angle(view.pose, mate)
+        return head_direction(view, _angle(view.pose, mate), self.power)
 
     def step(self, view: View) -> tuple[Result, Action]:
         if self.receiver not in view.teammates:

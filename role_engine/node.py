@@ -187,6 +187,9 @@ class RoleEngineNode(OmniNode):
                        if r.active and r.name != self.robot},
             mate_with_ball=next((r.name for r in msg.robots
                                  if r.active and r.has_ball and r.name != self.robot), None),
+            velocity=next(((r.vx, r.vy, r.omega) for r in msg.robots
+                           if r.name == self.robot and all_finite((r.vx, r.vy, r.omega))),
+                          (0.0, 0.0, 0.0)),
             opponents=tuple((o.position.x, o.position.y) for o in msg.opponents),
             motion_reached=self._reached, kicks=k.kicks if k is not None else 0,
             heads=self.params["heads"])

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from omni_kinematics.geometry import wrap_angle
 from omni_runtime.field import FieldGeometry
 from role_engine.behaviours import (
@@ -283,9 +285,11 @@ def test_the_head_holding_the_ball_leads_the_dribble_and_aims_the_shot() -> None
 
 def test_the_shot_keeps_its_goal_side_until_the_keeper_is_clearly_on_it() -> None:
     shoot = ShootToGoal()
-    # the front head points at the goal's centre, so the aim is the open side's inner end
+    # the front head points at the goal's centre, so the aim is the open side's outer part,
+    # its middle (the kicker fires within its tolerance of the heading asked)
     base = View(t=0.0, pose=(2.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True)
-    inner = (FIELD.goal_width / 2.0 - 0.25) * shoot.keeper_share
+    half = FIELD.goal_width / 2.0 - 0.25
+    inner = (half * shoot.keeper_share + half) / 2.0
 
     def aim_y(keeper_y: float) -> float:
         d = shoot.direction(View(**{**base.__dict__, "opponents": ((5.8, keeper_y),)}))
@@ -312,23 +316,54 @@ def test_the_shot_aims_where_the_holding_head_points_when_that_is_into_the_goal(
             assert abs(wrap_angle(d - points)) < 1e-12
         _, action = ShootToGoal().tick(view)
         assert action.kick is not None and abs(wrap_angle(action.kick.direction - d)) < 1e-12
-    # no keeper seen: not the middle, where one stands all the same, but the nearer inner end
+    outer = (half * ShootToGoal.keeper_share + half) / 2.0  # the middle of a half's outer part
+    # no keeper seen: not the middle of the mouth, where one stands all the same, but an outer
+    # part of a half
     view = View(t=0.0, pose=(2.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True,
                 ball_head=0)
     d = ShootToGoal().direction(view)
-    assert abs(abs((gx - 2.0) * math.tan(d)) - half * ShootToGoal.keeper_share) < 1e-9
-    # pointing wide: the aim is the mouth's nearer end, not its far one or its centre
-    for heading, end in ((0.6, half), (-0.6, -half)):
+    assert abs(abs((gx - 2.0) * math.tan(d)) - outer) < 1e-9
+    # pointing wide: the nearer outer part, not the far one or the centre
+    for heading, end in ((0.6, outer), (-0.6, -outer)):
         view = View(t=0.0, pose=(2.0, 0.0, heading), field=FIELD, attack_sign=1.0,
                     has_ball=True, ball_head=0)
         d = ShootToGoal().direction(view)
         assert abs((gx - 2.0) * math.tan(d) - end) < 1e-9
-    # a keeper on the left: a head pointing left of it turns to the right side's inner end
+    # a keeper on the left: a head pointing left of it turns to the right side's outer part
     view = View(t=0.0, pose=(2.0, 0.0, 0.1), field=FIELD, attack_sign=1.0, has_ball=True,
                 ball_head=0, opponents=((5.8, 0.3),))
+    d = ShootToGoal().direction(view)
+    assert abs((gx - 2.0) * math.tan(d) + outer) < 1e-9
+
+
+def test_the_kick_direction_counts_the_robots_own_motion() -> None:
+    """A robot that drives or turns as it kicks gives the ball its head's velocity: the head
+    direction asked is turned so that the ball goes where it is wanted."""
+    from role_engine.behaviours import ball_direction, head_direction
+
+    still = View(t=0.0, pose=(0.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True)
+    assert head_direction(still, 0.3, 1.0) == pytest.approx(0.3, abs=1e-12)
+    for velocity in ((0.0, 1.0, 0.0), (1.3, -0.4, 0.0), (0.0, 0.0, 2.5), (0.8, 0.5, -2.0)):
+        moving = View(**{**still.__dict__, "velocity": velocity})
+        for power in (1.0, 0.3):
+            for want in (0.0, 0.4, -2.0):
+                phi = head_direction(moving, want, power)
+                err = abs(wrap_angle(ball_direction(moving, phi, power) - want))
+                naive = abs(wrap_angle(ball_direction(moving, want, power) - want))
+                assert naive < 1e-9 or err < naive / 3, (velocity, power, want)
+                if power == 1.0:  # a weak pass across a fast robot's motion is corrected by
+                    assert err < 0.02, (velocity, want)  # 30 deg at most (head_direction)
+    # sliding left at 1 m/s, the head turns right of the goal to send the ball at it
+    left = View(**{**still.__dict__, "velocity": (0.0, 1.0, 0.0)})
+    assert head_direction(left, 0.0, 1.0) == pytest.approx(-math.asin(1.0 / 8.0))
+    # a shot from a robot sliding left: the ball goes into the part aimed at, not left of it
+    gx = FIELD.half_length
+    shot = View(t=0.0, pose=(2.0, 0.0, 0.0), field=FIELD, attack_sign=1.0, has_ball=True,
+                ball_head=0, velocity=(0.0, 1.5, 0.0), opponents=((5.8, 0.3),))
     shoot = ShootToGoal()
-    d = shoot.direction(view)
-    assert abs((gx - 2.0) * math.tan(d) + half * shoot.keeper_share) < 1e-9
+    d = ball_direction(shot, shoot.direction(shot), shoot.power)
+    half = FIELD.goal_width / 2.0 - 0.25
+    assert -half < (gx - 2.0) * math.tan(d) < -half * shoot.keeper_share
 
 
 def test_a_ball_won_beside_the_goal_is_carried_to_its_front_before_the_shot() -> None:
