@@ -3,7 +3,7 @@
 ``omni-calibrate --plant board`` on a robot with known alpha, beta and J. Prints figures,
 asserts nothing.
 
-    python bench/bench_board.py [--runs 1] [--domain-id 16] [--json]
+    python bench/bench_board.py [--runs 1] [--domain-id 101] [--json]
 
 In lockstep on the model (tests/system/test_motion_loop.py) the calibration is within 2 %. In
 real time the step reaches the motors one serial round trip after the odometry the plant
@@ -28,6 +28,9 @@ from typing import Any
 
 import yaml
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+from bench.machine import DOMAIN_ID
 from motor_board.emulator import spawn, stop
 from omni_kinematics.geometry import RobotParams
 
@@ -125,7 +128,7 @@ def line_once(domain_id: int, timeout: float = 120.0) -> dict[str, Any]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--runs", type=int, default=1)
-    parser.add_argument("--domain-id", type=int, default=16)
+    parser.add_argument("--domain-id", type=int, default=DOMAIN_ID)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     if not 0 <= args.domain_id <= 101 or args.runs < 1:

@@ -3,7 +3,7 @@
 Run from the repository root::
 
     python bench/bench_match.py [--duration 20] [--grouping per-robot per-node single]
-                                [--seed 1] [--domain-id 96] [--json]
+                                [--seed 1] [--domain-id 101] [--json]
 
 For each grouping it plays the full match with :func:`omni_bringup.match.play`: both teams' whole
 stacks (cyan the full role table, magenta the baseline), eight omni-cameras, lockstep, for
@@ -52,7 +52,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from bench.machine import reference_ms
+from bench.machine import DOMAIN_ID, reference_ms
 from omni_bringup import procstat
 from omni_bringup.launcher import GROUPINGS
 
@@ -293,7 +293,7 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=20.0, help="sim seconds per match")
     parser.add_argument("--grouping", nargs="+", default=list(GROUPINGS), choices=GROUPINGS)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--domain-id", type=int, default=96)
+    parser.add_argument("--domain-id", type=int, default=DOMAIN_ID)
     parser.add_argument("--interval", type=float, default=0.25, help="/proc sampling, s")
     parser.add_argument("--warmup", type=float, default=2.0,
                         help="sim seconds left out of the steady figures")

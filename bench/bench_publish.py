@@ -1,6 +1,6 @@
 """What one cross-process message costs the publisher (issue 7: where the match's CPU goes).
 
-    python bench/bench_publish.py [--count 400] [--profile stack|default] [--domain-id 97]
+    python bench/bench_publish.py [--count 400] [--profile stack|default] [--domain-id 101]
 
 A reader process (this file with ``--reader``) subscribes to three topics the simulator publishes
 for every robot: ``sensor_msgs/Image`` (240 x 240 rgb8, the IMAGE QoS), ``sensor_msgs/JointState``
@@ -36,6 +36,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
+
+from bench.machine import DOMAIN_ID  # noqa: E402  (the checkout's root first)
 
 
 def _kinds() -> dict[str, tuple[type, Callable[[], Any], Any]]:
@@ -119,7 +121,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--count", type=int, default=400, help="messages per kind and way")
     ap.add_argument("--profile", choices=("stack", "default"), default="stack")
-    ap.add_argument("--domain-id", type=int, default=97)
+    ap.add_argument("--domain-id", type=int, default=DOMAIN_ID)
     ap.add_argument("--reader", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.reader:

@@ -1,8 +1,8 @@
 """Cost of recording a match, and of ``omni-replay info`` on a 10-minute match's file.
 
 Run from the repository root: ``python bench/bench_recording.py [--duration 10] [--minutes 10]
-[--domain-id 40] [--save game.mcap | --recording game.mcap] [--paired N]`` (``--recording``: parts 2
-and 3 only, part 2 from a recording made before).
+[--domain-id 101] [--save game.mcap | --recording game.mcap] [--paired N]`` (``--recording``:
+parts 2 and 3 only, part 2 from a recording made before).
 
 1. A refereed 4v4 game (:func:`omni_bringup.match.play`, lockstep, both teams' whole stacks) of
    ``--duration`` sim seconds with the recorder (``omni-node recorder``, its own process, every
@@ -68,7 +68,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from bench.machine import reference_ms
+from bench.machine import DOMAIN_ID, reference_ms
 from omni_bringup import mcap_io
 from omni_bringup.procstat import thread_cpu_seconds
 from omni_bringup.recorder import provenance, recorder_command
@@ -361,7 +361,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--duration", type=float, default=10.0, help="game length, sim s")
     parser.add_argument("--minutes", type=float, default=10.0, help="synthesized length")
-    parser.add_argument("--domain-id", type=int, default=40)
+    parser.add_argument("--domain-id", type=int, default=DOMAIN_ID)
     parser.add_argument("--save", help="keep the game's recording in this file")
     parser.add_argument("--recording", help="a game recorded before: no new game")
     parser.add_argument("--paired", type=int, default=0, metavar="N",

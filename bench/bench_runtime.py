@@ -14,6 +14,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from bench.machine import DOMAIN_ID  # noqa: E402
 
 
 def cpu_seconds(pid: int) -> float:
@@ -29,7 +33,7 @@ def _rss_mb(pid: int) -> float:
 
 
 def measure(seconds: float) -> dict[str, float]:
-    env = dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "78"),
+    env = dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", str(DOMAIN_ID)),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     proc = subprocess.Popen([sys.executable, "-m", "omni_bringup.node_main", "odometry",
                              "--namespace", "/cyan/r1"], env=env, cwd=ROOT)

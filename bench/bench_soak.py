@@ -22,6 +22,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+from bench.machine import DOMAIN_ID
 from omni_bringup.launcher import GROUPINGS
 from omni_bringup.procstat import ProcessSample, sample
 
@@ -137,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="robots per team")
     ap.add_argument("--grouping", default="per-robot", choices=GROUPINGS)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--domain-id", type=int, default=93)
+    ap.add_argument("--domain-id", type=int, default=DOMAIN_ID)
     ap.add_argument("--sample", type=float, default=5.0, help="wall seconds between samples")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)

@@ -25,6 +25,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+from bench.machine import DOMAIN_ID
 from omni_bringup.match import play
 
 
@@ -32,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--matches", type=int, default=10)
     ap.add_argument("--duration", type=float, default=120.0, help="sim s per game")
-    ap.add_argument("--domain-id", type=int, default=5)
+    ap.add_argument("--domain-id", type=int, default=DOMAIN_ID)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--timeout", type=float, default=None,
                     help="wall s per game at most (default 8 x the game + 120 s)")

@@ -28,6 +28,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from omni_msgs.msg import MotorVoltages  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from bench.machine import DOMAIN_ID  # noqa: E402
 from omni_runtime import qos  # noqa: E402
 from omni_runtime.node import OmniNode  # noqa: E402
 from omni_runtime.params import Param  # noqa: E402
@@ -153,7 +154,7 @@ def measure(executor: str, robots: int, ticks: int, grouping: str = "per-robot")
 
     result = Path(tempfile.mkdtemp(prefix="omni-bench-")) / "result.json"
     env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", "77")
+    env.setdefault("ROS_DOMAIN_ID", str(DOMAIN_ID))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONPATH"] = f"{ROOT}{os.pathsep}{env.get('PYTHONPATH', '')}"
     sup = Supervisor(group_nodes(chain_specs(robots, ticks, str(result)), grouping),

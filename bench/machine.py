@@ -14,6 +14,11 @@ import time
 
 import numpy as np
 
+DOMAIN_ID = 101
+"""The ROS domain a bench plays on unless told: the test harness (omni_runtime.testing) takes
+1..100 for the tests and leaves 0 and 101 free, and a match runs on 0 unless told, so a bench
+disturbs neither (each bench had its own default inside the tests' range before)."""
+
 
 def _workload(scale: float = 1.0) -> float:
     """A small mix like the stack's: Python arithmetic and attribute access, dict and list work,
