@@ -227,8 +227,7 @@ class KickerNode(OmniNode):
         if self._now is None:  # no input yet: its clock starts with the first one
             old = self._pending
             if old is not None and old.request_id != req.request_id:
-                self.failed += 1
-                self._failed_pub.publish(UInt32(data=old.request_id))
+                self._report_failed(old.request_id)
             self._pending, self._seq = req, None
             return
         self._seq = KickSequence(req, self._config, self._now)
@@ -246,8 +245,7 @@ class KickerNode(OmniNode):
             self._publish_status()
         elif pending is not None:
             self._pending = None
-            self.failed += 1
-            self._failed_pub.publish(UInt32(data=pending.request_id))
+            self._report_failed(pending.request_id)
 
     def _on_state(self, msg: KickerState) -> None:
         try:
@@ -325,10 +323,14 @@ class KickerNode(OmniNode):
         if seq.phase is Phase.DONE:
             self.last_done, self.done = rid, self.done + 1
         else:
-            self.failed += 1
             self.get_logger().warning(f"kick request {rid} failed: {seq.reason}")
-            self._failed_pub.publish(UInt32(data=rid))
+            self._report_failed(rid)
         self._aim_sent = None
+
+    def _report_failed(self, request_id: int) -> None:
+        """Count a request that ended without its kick and say so on ``kick_failed``."""
+        self.failed += 1
+        self._failed_pub.publish(UInt32(data=request_id))
 
     def _publish_aim(self, seq: KickSequence) -> None:
         if seq.heading is None or self._now is None:

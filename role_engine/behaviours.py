@@ -419,8 +419,9 @@ class ShootToGoal(_KickBehaviour):
     """Kick into the opponent goal with the least turn: the aim is the point of the goal mouth
     nearest to where the holding head points now, in the part the keeper leaves open
     (:meth:`_spans`), so a head that already points there fires at once and any other turns
-    only to that part's nearer edge. (It aimed at the open side's corner before: every shot
-    turned the whole way there, and the opponent's chaser took most balls during the turn.)"""
+    only as far as the middle of the nearest such part. (It aimed at the open side's corner
+    before: every shot turned the whole way there, and the opponent's chaser took most balls
+    during the turn.)"""
 
     name = "ShootToGoal"
     side_switch = 0.15  # m: the keeper must be this far past the centre to switch the aim side

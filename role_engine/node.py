@@ -204,11 +204,7 @@ class RoleEngineNode(OmniNode):
             self._request_kick(action.kick, t, msg)
         elif self._last_kick is not None:  # the behaviour no longer wants its kick
             self._last_kick = None
-            self._kick_id += 1
-            req = KickRequest(request_id=self._kick_id, mode=KickRequest.CANCEL)
-            req.header.stamp = msg.header.stamp
-            req.header.frame_id = FIELD_FRAME
-            self._kick_pub.publish(req)
+            self._send_kick(KickRequest(mode=KickRequest.CANCEL), msg)
         self._publish_status(msg)
 
     def _changed(self, motion: Motion) -> bool:
@@ -231,11 +227,15 @@ class RoleEngineNode(OmniNode):
         if last is not None and abs(wrap_angle(last[0].direction - kick.direction)) < 0.05 \
                 and t - last[1] < self.params["kick_resend"]:
             return
-        self._kick_id += 1
         self._last_kick = (kick, t)
-        req = KickRequest(request_id=self._kick_id, direction=float(kick.direction),
-                          power=float(kick.power),
-                          mode=KickRequest.PASS if kick.mode == "pass" else KickRequest.KICK)
+        self._send_kick(KickRequest(
+            direction=float(kick.direction), power=float(kick.power),
+            mode=KickRequest.PASS if kick.mode == "pass" else KickRequest.KICK), world)
+
+    def _send_kick(self, req: KickRequest, world: TeamWorldModel) -> None:
+        """Publish ``req`` under the next request id, stamped as ``world``, in the field frame."""
+        self._kick_id += 1
+        req.request_id = self._kick_id
         req.header.stamp = world.header.stamp
         req.header.frame_id = FIELD_FRAME
         self._kick_pub.publish(req)
